@@ -1,0 +1,94 @@
+cmake_minimum_required(VERSION 3.20)
+project(shellnewton VERSION 0.1.0 LANGUAGES C CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+
+option(SHELLNEWTON_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
+option(SHELLNEWTON_BUILD_BENCH "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
+option(SHELLNEWTON_WERROR "Treat build warnings as errors" OFF)
+
+include(GNUInstallDirs)
+set(CMAKE_INSTALL_RPATH "${CMAKE_INSTALL_FULL_LIBDIR}")
+include(shellnewtonDependencies)
+
+set(SHELLNEWTON_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
+if(SHELLNEWTON_WERROR)
+  list(APPEND SHELLNEWTON_WARNINGS -Werror)
+endif()
+
+configure_file(include/shellnewton/config.h.in
+               ${CMAKE_CURRENT_BINARY_DIR}/include/shellnewton/config.h @ONLY)
+
+# The library: mesh I/O, the energy kernels (hessians/), assembly.
+add_library(shellnewton_lib SHARED
+  hessians/membrane.cpp
+  hessians/second_fundamental_form.cpp
+  hessians/bending.cpp
+  src/mesh/io.cpp
+  src/mesh/topology.cpp
+  src/mesh/validate.cpp
+  src/energy/material.cpp
+  src/energy/deformation_energy.cpp
+  src/energy/path_energy.cpp
+  src/energy/hessian_pattern.cpp
+)
+add_library(shellnewton::shellnewton ALIAS shellnewton_lib)
+set_target_properties(shellnewton_lib PROPERTIES OUTPUT_NAME shellnewton EXPORT_NAME shellnewton)
+target_include_directories(shellnewton_lib
+  PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE
+    ${CMAKE_CURRENT_SOURCE_DIR}/hessians
+    ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_options(shellnewton_lib PRIVATE ${SHELLNEWTON_WARNINGS})
+target_link_libraries(shellnewton_lib
+  PUBLIC Eigen3::Eigen
+  PRIVATE OpenMeshCore OpenMeshTools OpenMP::OpenMP_CXX
+          shellnewton::cholmod shellnewton::ipopt
+          SUNDIALS::kinsol_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsolklu_shared
+          SUNDIALS::sunmatrixsparse_shared
+          nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
+
+# The command-line tool.
+add_executable(shellnewton_cli src/cli/main.cpp)
+set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
+target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
+target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(shellnewton_cli PRIVATE shellnewton_lib CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# Installation as a CMake package: find_package(shellnewton), target shellnewton::shellnewton.
+include(CMakePackageConfigHelpers)
+install(TARGETS shellnewton_lib shellnewton_cli EXPORT shellnewtonTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/shellnewton DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} PATTERN "*.in" EXCLUDE)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/include/shellnewton/config.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/shellnewton)
+install(EXPORT shellnewtonTargets NAMESPACE shellnewton::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/shellnewton)
+configure_package_config_file(cmake/shellnewtonConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/shellnewtonConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/shellnewton)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/shellnewtonConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/shellnewtonConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/shellnewtonConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/shellnewton)
+
+if(SHELLNEWTON_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SHELLNEWTON_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

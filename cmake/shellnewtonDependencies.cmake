@@ -1,0 +1,34 @@
+# All dependencies come from Debian packages (see README.md, "Set-up").
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED)
+find_package(OpenMesh REQUIRED)
+find_package(SUNDIALS 6.4 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(tomlplusplus 3 REQUIRED)
+find_package(CLI11 2 REQUIRED)
+find_package(PkgConfig REQUIRED)
+
+# CHOLMOD (SuiteSparse 5.12 ships no CMake package).
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
+add_library(shellnewton::cholmod INTERFACE IMPORTED)
+target_include_directories(shellnewton::cholmod SYSTEM INTERFACE ${CHOLMOD_INCLUDE_DIR})
+target_link_libraries(shellnewton::cholmod INTERFACE ${CHOLMOD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
+
+# Ipopt 3.11, built by Debian against MUMPS.
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt>=3.11)
+add_library(shellnewton::ipopt INTERFACE IMPORTED)
+target_link_libraries(shellnewton::ipopt INTERFACE PkgConfig::IPOPT)
+
+# The BLAS that CHOLMOD and MUMPS load is chosen by Debian's alternatives
+# (libblas.so.3). The reference BLAS makes supernodal factorisation several
+# times slower, so say which one is linked and refuse the reference one.
+find_library(SHELLNEWTON_SYSTEM_BLAS NAMES libblas.so.3 blas REQUIRED)
+get_filename_component(SHELLNEWTON_BLAS_LIBRARY "${SHELLNEWTON_SYSTEM_BLAS}" REALPATH)
+message(STATUS "BLAS behind CHOLMOD and MUMPS: ${SHELLNEWTON_BLAS_LIBRARY}")
+if(NOT SHELLNEWTON_BLAS_LIBRARY MATCHES "openblas")
+  message(FATAL_ERROR "libblas.so.3 resolves to ${SHELLNEWTON_BLAS_LIBRARY}, not OpenBLAS: "
+                      "install libopenblas-dev (apt-get install libopenblas-dev) or select it with "
+                      "update-alternatives --config libblas.so.3-x86_64-linux-gnu")
+endif()

@@ -1,0 +1,17 @@
+#include <cmath>
+#include <shellnewton/energy.h>
+#include <shellnewton/errors.h>
+#include <string>
+
+namespace shellnewton {
+
+void Material::validate() const {
+  auto fail = [](const char* name, double value, const char* rule) {
+    throw InputError(std::string("invalid parameter ") + name + " = " + std::to_string(value) + ": must be " + rule);
+  };
+  if (!std::isfinite(lambda) || lambda <= 0) fail("lambda", lambda, "finite and > 0");
+  if (!std::isfinite(mu) || mu <= 0) fail("mu", mu, "finite and > 0");
+  if (!std::isfinite(eta) || eta < 0) fail("eta", eta, "finite and >= 0");
+}
+
+}  // namespace shellnewton

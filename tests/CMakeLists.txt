@@ -1,0 +1,33 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One executable per test file; every test case is registered with CTest.
+# Test files find the bundled meshes under SHELLNEWTON_DATA_DIR.
+function(shellnewton_test name)
+  add_executable(${name} ${name}.cpp)
+  target_compile_options(${name} PRIVATE ${SHELLNEWTON_WARNINGS})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/hessians ${PROJECT_SOURCE_DIR}/src
+                                             ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE
+    SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+    SHELLNEWTON_TEST_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+    SHELLNEWTON_CLI="$<TARGET_FILE:shellnewton_cli>")
+  target_link_libraries(${name} PRIVATE shellnewton_lib GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 ${ARGN})
+endfunction()
+
+shellnewton_test(mesh_test)
+shellnewton_test(membrane_test)
+shellnewton_test(bending_test)
+shellnewton_test(deformation_energy_test)
+shellnewton_test(path_energy_test)
+shellnewton_test(cli_test)
+add_dependencies(cli_test shellnewton_cli)
+
+# Builds a tiny consumer against the installed package (find_package(shellnewton)).
+add_test(NAME install_consumer
+         COMMAND ${CMAKE_COMMAND}
+                 -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.cmake)
