@@ -50,6 +50,7 @@ target_include_directories(shellnewton_lib
     ${CMAKE_CURRENT_SOURCE_DIR}/hessians
     ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_options(shellnewton_lib PRIVATE ${SHELLNEWTON_WARNINGS})
+target_link_options(shellnewton_lib PRIVATE -Wl,--no-undefined)
 target_link_libraries(shellnewton_lib
   PUBLIC Eigen3::Eigen
   PRIVATE OpenMeshCore OpenMeshTools OpenMP::OpenMP_CXX
@@ -59,7 +60,7 @@ target_link_libraries(shellnewton_lib
           nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 
 # The command-line tool.
-add_executable(shellnewton_cli src/cli/main.cpp)
+add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp)
 set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
 target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -1,0 +1,43 @@
+#pragma once
+/// @file
+/// The Gram entries (a, b, c) = (u·u, u·v, v·v) of a triangle with edge
+/// vectors u = p1 − p0 and v = p2 − p0, and their derivatives with respect to
+/// the triangle's 9 coordinates. They are the invariants both kernels use for
+/// the undeformed triangle (and the membrane also for the deformed one).
+
+#include "stencil.h"
+
+namespace shellnewton::kernels {
+
+struct Gram {
+  Vec3 entries;      ///< (a, b, c)
+  Mat<3, 9> jacobian;  ///< ∂(a, b, c)/∂(p0, p1, p2)
+
+  /// @param[in] p  9 coordinates p0, p1, p2
+  explicit Gram(const Vec<9>& p) {
+    const Vec3 u = p.segment<3>(3) - p.head<3>(), v = p.tail<3>() - p.head<3>();
+    entries << u.dot(u), u.dot(v), v.dot(v);
+    jacobian.block<1, 3>(0, 3) = 2.0 * u.transpose();
+    jacobian.block<1, 3>(0, 6).setZero();
+    jacobian.block<1, 3>(1, 3) = v.transpose();
+    jacobian.block<1, 3>(1, 6) = u.transpose();
+    jacobian.block<1, 3>(2, 3).setZero();
+    jacobian.block<1, 3>(2, 6) = 2.0 * v.transpose();
+    // Translation invariance: the p0 columns are minus the sum of the others.
+    jacobian.block<3, 3>(0, 0) = -jacobian.block<3, 3>(0, 3) - jacobian.block<3, 3>(0, 6);
+  }
+
+  /// Σ_g w_g ∂²g/∂p² for weights w = (w_a, w_b, w_c): the Gram entries are
+  /// quadratic, so this is a 3 by 3 vertex matrix times the identity.
+  static Mat<9, 9> weighted_hessian(const Vec3& w) {
+    const Vec3 cu(-1, 1, 0), cv(-1, 0, 1);  // u and v as combinations of p0, p1, p2
+    const Mat3 vertex = 2.0 * w[0] * cu * cu.transpose() + w[1] * (cu * cv.transpose() + cv * cu.transpose()) +
+                        2.0 * w[2] * cv * cv.transpose();
+    Mat<9, 9> h = Mat<9, 9>::Zero();
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) h.block<3, 3>(3 * i, 3 * j).diagonal().setConstant(vertex(i, j));
+    return h;
+  }
+};
+
+}  // namespace shellnewton::kernels
