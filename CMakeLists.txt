@@ -13,6 +13,10 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 option(SHELLNEWTON_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(SHELLNEWTON_BUILD_BENCH "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
 option(SHELLNEWTON_WERROR "Treat build warnings as errors" OFF)
+# The kernels are small fixed-size linear algebra: wide vector units (AVX2,
+# AVX-512) roughly halve their cost. A source build runs where it is built;
+# turn this off to build binaries for other machines.
+option(SHELLNEWTON_NATIVE "Optimise for the building machine (-march=native)" ON)
 
 include(GNUInstallDirs)
 set(CMAKE_INSTALL_RPATH "${CMAKE_INSTALL_FULL_LIBDIR}")
@@ -22,6 +26,15 @@ set(SHELLNEWTON_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
 if(SHELLNEWTON_WERROR)
   list(APPEND SHELLNEWTON_WARNINGS -Werror)
 endif()
+if(SHELLNEWTON_NATIVE)
+  # AVX-512 is left out: GCC 12 reports false maybe-uninitialized warnings in
+  # its AVX-512 intrinsics as inlined by Eigen, and AVX2 + FMA carry the gain.
+  add_compile_options(-march=native -mno-avx512f)
+endif()
+# Eigen's heap alignment depends on the instruction set a file is compiled
+# for; fixing it keeps the library's and its users' allocations compatible
+# (Eigen objects cross the API), whatever flags the user compiles with.
+set(SHELLNEWTON_EIGEN_ALIGNMENT EIGEN_MAX_ALIGN_BYTES=32)
 
 configure_file(include/shellnewton/config.h.in
                ${CMAKE_CURRENT_BINARY_DIR}/include/shellnewton/config.h @ONLY)
@@ -51,6 +64,7 @@ target_include_directories(shellnewton_lib
     ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_options(shellnewton_lib PRIVATE ${SHELLNEWTON_WARNINGS})
 target_link_options(shellnewton_lib PRIVATE -Wl,--no-undefined)
+target_compile_definitions(shellnewton_lib PUBLIC ${SHELLNEWTON_EIGEN_ALIGNMENT})
 target_link_libraries(shellnewton_lib
   PUBLIC Eigen3::Eigen
   PRIVATE OpenMeshCore OpenMeshTools OpenMP::OpenMP_CXX

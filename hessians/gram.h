@@ -30,13 +30,18 @@ struct Gram {
   /// Σ_g w_g ∂²g/∂p² for weights w = (w_a, w_b, w_c): the Gram entries are
   /// quadratic, so this is a 3 by 3 vertex matrix times the identity.
   static Mat<9, 9> weighted_hessian(const Vec3& w) {
-    const Vec3 cu(-1, 1, 0), cv(-1, 0, 1);  // u and v as combinations of p0, p1, p2
-    const Mat3 vertex = 2.0 * w[0] * cu * cu.transpose() + w[1] * (cu * cv.transpose() + cv * cu.transpose()) +
-                        2.0 * w[2] * cv * cv.transpose();
+    const Mat3 vertex = vertex_weights(w);
     Mat<9, 9> h = Mat<9, 9>::Zero();
     for (int i = 0; i < 3; ++i)
       for (int j = 0; j < 3; ++j) h.block<3, 3>(3 * i, 3 * j).diagonal().setConstant(vertex(i, j));
     return h;
+  }
+
+  /// The 3 by 3 vertex matrix V of weighted_hessian: block (i, j) is V(i, j) I.
+  static Mat3 vertex_weights(const Vec3& w) {
+    const Vec3 cu(-1, 1, 0), cv(-1, 0, 1);  // u and v as combinations of p0, p1, p2
+    return 2.0 * w[0] * cu * cu.transpose() + w[1] * (cu * cv.transpose() + cv * cu.transpose()) +
+           2.0 * w[2] * cv * cv.transpose();
   }
 };
 

@@ -5,6 +5,10 @@
 namespace shellnewton::kernels {
 namespace {
 
+// Derivatives with respect to a stencil are kept as one 3×3 block per vertex
+// slot; every normal below depends on at most four of the six slots.
+using SlotBlocks = std::array<Mat3, 6>;
+
 // For a unit vector N = m/|m| and a fixed w, the Hessian of w·N is
 //   H_w(N) = H_{w̃}(m) − J_mᵀ S J_m / |m|²,
 //   w̃ = (w − (w·N) N) / |m|,  S = s I + w Nᵀ + N wᵀ − 3 s N Nᵀ,  s = w·N,
@@ -22,76 +26,83 @@ Vec3 projected_weight(const Vec3& w, const Vec3& unit, double length) {
 
 // H.block(a, b) −= J_aᵀ S J_b for all slot pairs of `slots`.
 template <std::size_t K>
-void subtract_congruence(const Mat<3, 18>& J, const Mat3& S, const std::array<int, K>& slots,
-                         Mat<18, 18>& H) {
+void subtract_congruence(const SlotBlocks& J, const Mat3& S, const std::array<int, K>& slots, Mat<18, 18>& H) {
   for (int a : slots) {
-    const Mat3 JaS = J.block<3, 3>(0, 3 * a).transpose() * S;
-    for (int b : slots) H.block<3, 3>(3 * a, 3 * b) -= JaS * J.block<3, 3>(0, 3 * b);
+    const Mat3 JaS = J[a].transpose() * S;
+    for (int b : slots) H.block<3, 3>(3 * a, 3 * b).noalias() -= JaS * J[b];
   }
 }
 
 // The unit normal of the triangle on slots (a, b, c) of a stencil, z = (q_b − q_a) × (q_c − q_a).
 struct TriangleNormal {
-  std::array<int, 3> slots;
-  Vec3 n;
-  double length;     // |z| = twice the area
-  Mat<3, 18> dz;     // ∂z/∂q, nonzero on the three slots only
-  Mat<3, 18> dn;     // ∂n/∂q = (I − n nᵀ) ∂z/∂q / |z|
+  std::array<int, 3> slots{0, 1, 2};
+  Vec3 n = Vec3::Zero();
+  double length = 0.0;     // |z| = twice the area
+  std::array<Mat3, 3> dz;  // ∂z/∂q on the three slots
+  std::array<Mat3, 3> dn;  // ∂n/∂q = (I − n nᵀ) ∂z/∂q / |z|
 
-  TriangleNormal(const Vec<18>& q, int a, int b, int c) : slots{a, b, c} {
+  TriangleNormal() = default;
+  TriangleNormal(const Vec<18>& q, int a, int b, int c, bool derivatives) : slots{a, b, c} {
     const Vec3 pa = q.segment<3>(3 * a), pb = q.segment<3>(3 * b), pc = q.segment<3>(3 * c);
     const Vec3 z = (pb - pa).cross(pc - pa);
     length = z.norm();
     n = z / length;
-    dz.setZero();
-    dz.block<3, 3>(0, 3 * a) = cross_matrix(pc - pb);
-    dz.block<3, 3>(0, 3 * b) = cross_matrix(pa - pc);
-    dz.block<3, 3>(0, 3 * c) = cross_matrix(pb - pa);
-    dn = (Mat3::Identity() - n * n.transpose()) * dz / length;
+    if (!derivatives) return;
+    dz = {cross_matrix(pc - pb), cross_matrix(pa - pc), cross_matrix(pb - pa)};
+    const Mat3 projection = (Mat3::Identity() - n * n.transpose()) / length;
+    for (int k = 0; k < 3; ++k) dn[k].noalias() = projection * dz[k];
+  }
+
+  void add_jacobian(SlotBlocks& J) const {
+    for (int k = 0; k < 3; ++k) J[slots[k]] += dn[k];
   }
 
   // H += ∂²(w·n)/∂q². z is bilinear: ∂²(w·z)/∂q_a∂q_b = −[w]×, cyclically in (a, b, c).
   void add_hessian(const Vec3& w, Mat<18, 18>& H) const {
     const Mat3 W = cross_matrix(projected_weight(w, n, length));
+    const Mat3 S = normalisation_curvature(w, n, length);
     for (int k = 0; k < 3; ++k) {
       const int a = slots[k], b = slots[(k + 1) % 3];
       H.block<3, 3>(3 * a, 3 * b) -= W;
       H.block<3, 3>(3 * b, 3 * a) += W;
+      const Mat3 JkS = dz[k].transpose() * S;
+      for (int l = 0; l < 3; ++l) H.block<3, 3>(3 * a, 3 * slots[l]).noalias() -= JkS * dz[l];
     }
-    subtract_congruence(dz, normalisation_curvature(w, n, length), slots, H);
   }
 };
 
 // Edge normal N_i: the normalised sum of the face's and the neighbour's unit normals.
 struct EdgeNormals {
   TriangleNormal face;
-  std::array<TriangleNormal, 3> neighbor;  // meaningful where the mask is set
+  std::array<TriangleNormal, 3> neighbor;  // the neighbour across edge i traverses it from slot i+2 to i+1
   NeighborMask mask;
   std::array<Vec3, 3> N;
   std::array<double, 3> length;  // |n + n'_i|
-  std::array<Mat<3, 18>, 3> dN;
+  std::array<SlotBlocks, 3> dN;  // nonzero on slots 0, 1, 2 and 3 + i
+  std::array<SlotBlocks, 3> dm;  // ∂(n + n'_i)/∂q
 
-  EdgeNormals(const Vec<18>& q, const NeighborMask& m)
-      : face(q, 0, 1, 2),
-        neighbor{neighbor_normal(q, m, 0), neighbor_normal(q, m, 1), neighbor_normal(q, m, 2)},
-        mask(m) {
+  EdgeNormals(const Vec<18>& q, const NeighborMask& m, bool derivatives) : face(q, 0, 1, 2, derivatives), mask(m) {
     for (int i = 0; i < 3; ++i) {
+      if (derivatives) {
+        dm[i].fill(Mat3::Zero());
+        face.add_jacobian(dm[i]);
+      }
       if (!mask.present[i]) {
         N[i] = face.n;
         length[i] = 1.0;
-        dN[i] = face.dn;
+        if (derivatives) dN[i] = dm[i];
         continue;
       }
+      neighbor[i] = TriangleNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i, derivatives);
       const Vec3 sum = face.n + neighbor[i].n;
       length[i] = sum.norm();
       N[i] = sum / length[i];
-      dN[i] = (Mat3::Identity() - N[i] * N[i].transpose()) * (face.dn + neighbor[i].dn) / length[i];
+      if (!derivatives) continue;
+      neighbor[i].add_jacobian(dm[i]);
+      const Mat3 projection = (Mat3::Identity() - N[i] * N[i].transpose()) / length[i];
+      dN[i].fill(Mat3::Zero());
+      for (int t : {0, 1, 2, 3 + i}) dN[i][t].noalias() = projection * dm[i][t];
     }
-  }
-
-  // The neighbour across edge i traverses it from slot i+2 to slot i+1.
-  static TriangleNormal neighbor_normal(const Vec<18>& q, const NeighborMask& m, int i) {
-    return m.present[i] ? TriangleNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i) : TriangleNormal(q, 0, 1, 2);
   }
 
   // H += ∂²(Σ_i w_i · N_i)/∂q² for fixed weights w_i.
@@ -105,9 +116,8 @@ struct EdgeNormals {
       const Vec3 wt = projected_weight(w[i], N[i], length[i]);
       face_weight += wt;
       neighbor[i].add_hessian(wt, H);
-      const Mat<3, 18> dm = face.dn + neighbor[i].dn;
       const std::array<int, 4> slots{i, (i + 1) % 3, (i + 2) % 3, 3 + i};
-      subtract_congruence(dm, normalisation_curvature(w[i], N[i], length[i]), slots, H);
+      subtract_congruence(dm[i], normalisation_curvature(w[i], N[i], length[i]), slots, H);
     }
     face.add_hessian(face_weight, H);
   }
@@ -120,7 +130,7 @@ Vec3 edge_vector(const Vec<18>& q, int k) {
 }  // namespace
 
 Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 18>* jacobian) {
-  const EdgeNormals normals(q, mask);
+  const EdgeNormals normals(q, mask, jacobian != nullptr);
   Vec3 ii;
   if (jacobian) jacobian->setZero();
   for (int k = 0; k < 3; ++k) {
@@ -129,16 +139,16 @@ Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 
     const Vec3 dN = normals.N[i] - normals.N[j];
     ii[k] = 2.0 * dN.dot(e);
     if (!jacobian) continue;
-    auto row = jacobian->row(k);
-    row = 2.0 * e.transpose() * (normals.dN[i] - normals.dN[j]);
-    row.segment<3>(3 * j) += 2.0 * dN.transpose();  // ∂e_k/∂q_{k+2} = I
-    row.segment<3>(3 * i) -= 2.0 * dN.transpose();  // ∂e_k/∂q_{k+1} = −I
+    for (int t = 0; t < 6; ++t)
+      jacobian->block<1, 3>(k, 3 * t).noalias() = 2.0 * e.transpose() * (normals.dN[i][t] - normals.dN[j][t]);
+    jacobian->block<1, 3>(k, 3 * j) += 2.0 * dN.transpose();  // ∂e_k/∂q_{k+2} = I
+    jacobian->block<1, 3>(k, 3 * i) -= 2.0 * dN.transpose();  // ∂e_k/∂q_{k+1} = −I
   }
   return ii;
 }
 
 Mat<18, 18> second_fundamental_form_hessian(const Vec<18>& q, const NeighborMask& mask, const Vec3& alpha) {
-  const EdgeNormals normals(q, mask);
+  const EdgeNormals normals(q, mask, true);
   // Σ_k α_k II_k = Σ_i N_i · w_i with w_i = 2 (α_{i−1} e_{i−1} − α_{i+1} e_{i+1}).
   std::array<Vec3, 3> w;
   Mat<18, 18> H = Mat<18, 18>::Zero();
@@ -150,10 +160,11 @@ Mat<18, 18> second_fundamental_form_hessian(const Vec<18>& q, const NeighborMask
     const std::array<std::pair<int, double>, 3> coef{{{next, 2.0 * alpha[prev]},
                                                       {i, -2.0 * (alpha[prev] + alpha[next])},
                                                       {prev, 2.0 * alpha[next]}}};
-    for (const auto& [slot, c] : coef) {
-      H.middleCols<3>(3 * slot) += c * normals.dN[i].transpose();
-      H.middleRows<3>(3 * slot) += c * normals.dN[i];
-    }
+    for (const auto& [slot, c] : coef)
+      for (int t : {0, 1, 2, 3 + i}) {
+        H.block<3, 3>(3 * t, 3 * slot) += c * normals.dN[i][t].transpose();
+        H.block<3, 3>(3 * slot, 3 * t) += c * normals.dN[i][t];
+      }
   }
   normals.add_hessian(w, H);
   return H;
