@@ -51,6 +51,10 @@ add_library(shellnewton_lib SHARED
   src/energy/deformation_energy.cpp
   src/energy/path_energy.cpp
   src/energy/hessian_pattern.cpp
+  src/linalg/sparse_cholesky.cpp
+  src/solvers/monitor.cpp
+  src/solvers/newton.cpp
+  src/solvers/solve.cpp
 )
 add_library(shellnewton::shellnewton ALIAS shellnewton_lib)
 set_target_properties(shellnewton_lib PROPERTIES OUTPUT_NAME shellnewton EXPORT_NAME shellnewton)

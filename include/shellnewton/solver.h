@@ -1,0 +1,100 @@
+#pragma once
+/// @file
+/// Minimising the path energy: options and summary shared by every backend,
+/// and the entry point solve(). Adding a backend is one file under
+/// src/solvers/ and one line in the backend table (src/solvers/solve.cpp).
+
+#include <Eigen/Core>
+#include <functional>
+#include <limits>
+#include <shellnewton/path_energy.h>
+#include <string>
+#include <vector>
+
+namespace shellnewton {
+
+enum class Backend { kNewton, kNewtonCG, kKinsol, kIpopt, kDfp, kLbfgs };
+
+/// "newton", "newton-cg", "kinsol", "ipopt", "dfp", "lbfgs".
+std::string to_string(Backend backend);
+/// The inverse of to_string; throws InputError for an unknown name.
+Backend backend_from_string(const std::string& name);
+
+/// How a solve ended. Unless `kError`, the unknowns hold the best iterate
+/// found (the minimiser when `kConverged`); after `kError` they are unchanged.
+enum class Status {
+  kConverged,         ///< ‖∇E‖ <= the gradient tolerance
+  kMaxIterations,     ///< the iteration limit was reached first
+  kLineSearchFailed,  ///< no step decreased E (e.g. at the round-off floor of ‖∇E‖)
+  kSaddle,            ///< a stationary point that is not a minimum
+  kInterrupted,       ///< the progress callback (or SIGINT in the CLI) asked to stop
+  kError,             ///< the backend failed (its message says how)
+};
+/// "converged", "max_iterations", "line_search_failed", "saddle", "interrupted", "error".
+std::string to_string(Status status);
+
+/// One iteration as reported by every backend.
+struct IterationRecord {
+  int iteration = 0;         ///< 0 is the start
+  double path_energy = 0.0;  ///< E after the iteration
+  double gradient_norm = 0.0;
+  double step_length = 0.0;  ///< line-search step (or trust-region radius) taken; 0 at the start
+  double seconds = 0.0;      ///< wall time since the solve started
+  double regularization = 0.0;  ///< shift τ added to the Hessian (newton), else 0
+};
+
+struct SolverOptions {
+  Backend backend = Backend::kNewton;
+  /// Stop when the 2-norm of ∇E over the free unknowns is <= this. A negative
+  /// value selects the paper's criterion ‖∇E‖² < 1e-8·K·n, i.e. 1e-4·sqrt(K·n)
+  /// (n vertices per shell).
+  double gradient_tolerance = -1.0;
+  int max_iterations = 200;
+  int threads = 0;  ///< 0: OpenMP's default
+  /// Called after every iteration (and at the start); returning false stops
+  /// the solve with status kInterrupted.
+  std::function<bool(const IterationRecord&)> progress;
+
+  /// Empty when valid, else the first invalid option in one line.
+  std::string validate() const;
+};
+
+/// Wall time spent in each part of a solve.
+struct Timings {
+  double assembly = 0.0;       ///< gradient and Hessian evaluations
+  double factorization = 0.0;  ///< linear algebra: factorisations and solves
+  double line_search = 0.0;    ///< energy evaluations of the line search
+  double total = 0.0;
+};
+
+struct SolverSummary {
+  Backend backend = Backend::kNewton;
+  Status status = Status::kError;
+  std::string message = "solve() was not called";
+  int iterations = 0;
+  long energy_evaluations = 0;
+  long gradient_evaluations = 0;
+  long hessian_evaluations = 0;
+  long linear_solves = 0;
+  long factorizations = 0;  ///< numeric factorisations, failed ones (indefinite) included
+  double path_energy = std::numeric_limits<double>::quiet_NaN();
+  double gradient_norm = std::numeric_limits<double>::quiet_NaN();
+  double initial_gradient_norm = std::numeric_limits<double>::quiet_NaN();
+  double gradient_tolerance = std::numeric_limits<double>::quiet_NaN();
+  bool paper_criterion_met = false;  ///< ‖∇E‖² < 1e-8·K·n at the end
+  Timings timings;
+  std::vector<IterationRecord> history;
+
+  bool converged() const { return status == Status::kConverged; }
+};
+
+/// The paper's stopping threshold on ‖∇E‖: 1e-4·sqrt(K·n).
+double paper_gradient_tolerance(const PathEnergy& energy);
+
+/// Minimises E over the unknowns `x`, starting from `x` (options.threads, when
+/// set, becomes the energy's thread count). Throws InputError
+/// for invalid options or a start with E = +∞; every other outcome is a
+/// status in the summary (see Status for what `x` then holds).
+SolverSummary solve(PathEnergy& energy, const SolverOptions& options, Eigen::VectorXd& x);
+
+}  // namespace shellnewton

@@ -1,0 +1,85 @@
+#include "linalg/sparse_cholesky.h"
+
+#include <cholmod.h>
+
+#include <shellnewton/errors.h>
+
+namespace shellnewton::detail {
+
+struct SparseCholesky::Impl {
+  cholmod_common common;
+  cholmod_factor* factor = nullptr;
+
+  Impl() {
+    cholmod_start(&common);
+    common.supernodal = CHOLMOD_SUPERNODAL;
+    common.print = 0;
+    common.error_handler = nullptr;  // failures are reported through common.status
+    common.quick_return_if_not_posdef = 1;
+  }
+  ~Impl() {
+    if (factor) cholmod_free_factor(&factor, &common);
+    cholmod_finish(&common);
+  }
+
+  // A view of Eigen's compressed column storage: no copy.
+  static cholmod_sparse view(const Eigen::SparseMatrix<double>& upper) {
+    SHELLNEWTON_CHECK(upper.isCompressed() && upper.rows() == upper.cols());
+    cholmod_sparse A{};
+    A.nrow = A.ncol = static_cast<size_t>(upper.rows());
+    A.nzmax = static_cast<size_t>(upper.nonZeros());
+    A.p = const_cast<int*>(upper.outerIndexPtr());
+    A.i = const_cast<int*>(upper.innerIndexPtr());
+    A.x = const_cast<double*>(upper.valuePtr());
+    A.stype = 1;  // symmetric, upper triangle stored
+    A.itype = CHOLMOD_INT;
+    A.xtype = CHOLMOD_REAL;
+    A.dtype = CHOLMOD_DOUBLE;
+    A.sorted = 1;
+    A.packed = 1;
+    return A;
+  }
+};
+
+SparseCholesky::SparseCholesky() : impl_(std::make_unique<Impl>()) {}
+SparseCholesky::~SparseCholesky() = default;
+
+void SparseCholesky::analyze(const Eigen::SparseMatrix<double>& upper) {
+  if (impl_->factor) cholmod_free_factor(&impl_->factor, &impl_->common);
+  cholmod_sparse A = Impl::view(upper);
+  impl_->factor = cholmod_analyze(&A, &impl_->common);
+  if (!impl_->factor || impl_->common.status < CHOLMOD_OK)
+    throw InternalError("CHOLMOD analysis failed (status " + std::to_string(impl_->common.status) + ")");
+}
+
+bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& upper, double shift) {
+  SHELLNEWTON_CHECK(impl_->factor != nullptr);
+  cholmod_sparse A = Impl::view(upper);
+  double beta[2] = {shift, 0.0};
+  cholmod_factorize_p(&A, beta, nullptr, 0, impl_->factor, &impl_->common);
+  if (impl_->common.status == CHOLMOD_NOT_POSDEF) return false;
+  if (impl_->common.status < CHOLMOD_OK)
+    throw InternalError("CHOLMOD factorisation failed (status " + std::to_string(impl_->common.status) + ")");
+  return impl_->factor->minor == impl_->factor->n;
+}
+
+Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) {
+  cholmod_dense B{};
+  B.nrow = static_cast<size_t>(b.size());
+  B.ncol = 1;
+  B.nzmax = B.nrow;
+  B.d = B.nrow;
+  B.x = const_cast<double*>(b.data());
+  B.xtype = CHOLMOD_REAL;
+  B.dtype = CHOLMOD_DOUBLE;
+  cholmod_dense* X = cholmod_solve(CHOLMOD_A, impl_->factor, &B, &impl_->common);
+  if (!X) throw InternalError("CHOLMOD solve failed (status " + std::to_string(impl_->common.status) + ")");
+  Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(X->x), b.size());
+  cholmod_free_dense(&X, &impl_->common);
+  return x;
+}
+
+double SparseCholesky::factor_nonzeros() const { return impl_->common.lnz; }
+double SparseCholesky::flop_count() const { return impl_->common.fl; }
+
+}  // namespace shellnewton::detail

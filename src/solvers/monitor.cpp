@@ -1,0 +1,63 @@
+#include "solvers/monitor.h"
+
+#include <cmath>
+#include <shellnewton/errors.h>
+
+namespace shellnewton::detail {
+
+SolveMonitor::SolveMonitor(PathEnergy& energy, const SolverOptions& options, SolverSummary& summary)
+    : energy_(energy), options_(options), summary_(summary) {
+  summary_.gradient_tolerance =
+      options.gradient_tolerance >= 0 ? options.gradient_tolerance : paper_gradient_tolerance(energy);
+}
+
+double SolveMonitor::energy(const Eigen::VectorXd& x) {
+  const auto start = Clock::now();
+  const double value = energy_.energy(x);
+  ++summary_.energy_evaluations;
+  summary_.timings.line_search += seconds_since(start);
+  return value;
+}
+
+double SolveMonitor::gradient(const Eigen::VectorXd& x, Eigen::VectorXd& grad) {
+  const auto start = Clock::now();
+  const double value = energy_.gradient(x, grad);
+  ++summary_.energy_evaluations;
+  ++summary_.gradient_evaluations;
+  summary_.timings.assembly += seconds_since(start);
+  return value;
+}
+
+double SolveMonitor::hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper, Eigen::VectorXd& grad) {
+  const auto start = Clock::now();
+  const double value = energy_.hessian(x, upper, &grad);
+  ++summary_.energy_evaluations;
+  ++summary_.gradient_evaluations;
+  ++summary_.hessian_evaluations;
+  summary_.timings.assembly += seconds_since(start);
+  return value;
+}
+
+bool SolveMonitor::record(int iteration, double path_energy, double gradient_norm, double step_length,
+                          double regularization) {
+  summary_.iterations = iteration;
+  if (iteration == 0) summary_.initial_gradient_norm = gradient_norm;
+  summary_.path_energy = path_energy;
+  summary_.gradient_norm = gradient_norm;
+  const IterationRecord record{iteration, path_energy, gradient_norm, step_length, seconds_since(start_),
+                               regularization};
+  summary_.history.push_back(record);
+  return !options_.progress || options_.progress(record);
+}
+
+void SolveMonitor::finish(Status status, std::string message, double path_energy, double gradient_norm) {
+  summary_.status = status;
+  summary_.message = std::move(message);
+  summary_.path_energy = path_energy;
+  summary_.gradient_norm = gradient_norm;
+  const double paper = paper_gradient_tolerance(energy_);
+  summary_.paper_criterion_met = std::isfinite(gradient_norm) && gradient_norm < paper;
+  summary_.timings.total = seconds_since(start_);
+}
+
+}  // namespace shellnewton::detail

@@ -1,0 +1,58 @@
+#pragma once
+// The bookkeeping every backend shares: evaluation counts, timings, the
+// iteration history, the progress callback, and the summary at the end.
+
+#include <chrono>
+#include <shellnewton/solver.h>
+
+namespace shellnewton::detail {
+
+class SolveMonitor {
+ public:
+  SolveMonitor(PathEnergy& energy, const SolverOptions& options, SolverSummary& summary);
+
+  PathEnergy& path() { return energy_; }
+  double tolerance() const { return summary_.gradient_tolerance; }
+
+  // Evaluations, counted and timed (energy alone counts as line search).
+  double energy(const Eigen::VectorXd& x);
+  double gradient(const Eigen::VectorXd& x, Eigen::VectorXd& grad);
+  double hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper, Eigen::VectorXd& grad);
+
+  /// Times a block of linear algebra (factorisations, solves).
+  template <class F>
+  auto linear_algebra(F&& work) {
+    const auto start = Clock::now();
+    struct Add {
+      double& total;
+      Clock::time_point start;
+      ~Add() { total += seconds_since(start); }
+    } add{summary_.timings.factorization, start};
+    return work();
+  }
+  void count_linear_solve() { ++summary_.linear_solves; }
+  void count_factorization() { ++summary_.factorizations; }
+
+  /// Records an iteration (0: the start) and calls the progress callback.
+  /// Returns false when the callback asks to stop.
+  bool record(int iteration, double path_energy, double gradient_norm, double step_length,
+              double regularization = 0.0);
+
+  /// Fills the summary's end state.
+  void finish(Status status, std::string message, double path_energy, double gradient_norm);
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  static double seconds_since(Clock::time_point start) {
+    return std::chrono::duration<double>(Clock::now() - start).count();
+  }
+  PathEnergy& energy_;
+  const SolverOptions& options_;
+  SolverSummary& summary_;
+  Clock::time_point start_ = Clock::now();
+};
+
+// The backends. Each minimises E from x, reporting through the monitor.
+void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
+
+}  // namespace shellnewton::detail

@@ -1,0 +1,81 @@
+#include <cmath>
+#include <shellnewton/errors.h>
+#include <shellnewton/solver.h>
+
+#include "solvers/monitor.h"
+
+namespace shellnewton {
+namespace {
+
+struct BackendEntry {
+  Backend backend;
+  const char* name;
+  void (*minimize)(detail::SolveMonitor&, const SolverOptions&, Eigen::VectorXd&);  // null: not built yet
+};
+
+constexpr BackendEntry kBackends[] = {
+    {Backend::kNewton, "newton", detail::minimize_newton},
+    {Backend::kNewtonCG, "newton-cg", nullptr},
+    {Backend::kKinsol, "kinsol", nullptr},
+    {Backend::kIpopt, "ipopt", nullptr},
+    {Backend::kDfp, "dfp", nullptr},
+    {Backend::kLbfgs, "lbfgs", nullptr},
+};
+
+const BackendEntry& entry(Backend backend) {
+  for (const auto& e : kBackends)
+    if (e.backend == backend) return e;
+  throw InternalError("unknown backend");
+}
+
+}  // namespace
+
+std::string to_string(Backend backend) { return entry(backend).name; }
+
+Backend backend_from_string(const std::string& name) {
+  std::string known;
+  for (const auto& e : kBackends) {
+    if (name == e.name) return e.backend;
+    known += (known.empty() ? "" : ", ") + std::string(e.name);
+  }
+  throw InputError("unknown backend '" + name + "' (known: " + known + ")");
+}
+
+std::string to_string(Status status) {
+  switch (status) {
+    case Status::kConverged: return "converged";
+    case Status::kMaxIterations: return "max_iterations";
+    case Status::kLineSearchFailed: return "line_search_failed";
+    case Status::kSaddle: return "saddle";
+    case Status::kInterrupted: return "interrupted";
+    case Status::kError: return "error";
+  }
+  return "error";
+}
+
+std::string SolverOptions::validate() const {
+  if (std::isnan(gradient_tolerance)) return "invalid gradient tolerance: NaN";
+  if (max_iterations < 0) return "invalid max iterations " + std::to_string(max_iterations) + ": must be >= 0";
+  if (threads < 0) return "invalid threads " + std::to_string(threads) + ": must be >= 1 (or 0 for the default)";
+  if (!entry(backend).minimize) return "the " + to_string(backend) + " backend is not available in this build";
+  return {};
+}
+
+double paper_gradient_tolerance(const PathEnergy& energy) {
+  return 1e-4 * std::sqrt(static_cast<double>(energy.steps()) * energy.num_vertices());
+}
+
+SolverSummary solve(PathEnergy& energy, const SolverOptions& options, Eigen::VectorXd& x) {
+  if (const std::string why = options.validate(); !why.empty()) throw InputError(why);
+  if (x.size() != energy.num_unknowns())
+    throw InputError("solve: the start has " + std::to_string(x.size()) + " unknowns, the problem " +
+                     std::to_string(energy.num_unknowns()));
+  SolverSummary summary;
+  summary.backend = options.backend;
+  if (options.threads > 0) energy.set_threads(options.threads);
+  detail::SolveMonitor monitor(energy, options, summary);
+  entry(options.backend).minimize(monitor, options, x);
+  return summary;
+}
+
+}  // namespace shellnewton
