@@ -19,17 +19,28 @@ option(SHELLNEWTON_WERROR "Treat build warnings as errors" OFF)
 option(SHELLNEWTON_NATIVE "Optimise for the building machine (-march=native)" ON)
 
 include(GNUInstallDirs)
-set(CMAKE_INSTALL_RPATH "${CMAKE_INSTALL_FULL_LIBDIR}")
+# Relative, so that an installed tree works wherever it is installed.
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 include(shellnewtonDependencies)
 
 set(SHELLNEWTON_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor)
 if(SHELLNEWTON_WERROR)
   list(APPEND SHELLNEWTON_WARNINGS -Werror)
 endif()
+# No contraction of a*b+c into fused multiply-adds outside Eigen's own
+# kernels: exact invariants (W[M, M] = 0, a collapsed triangle's zero area)
+# rely on each product being rounded as written.
+add_compile_options(-ffp-contract=off)
 if(SHELLNEWTON_NATIVE)
   # AVX-512 is left out: GCC 12 reports false maybe-uninitialized warnings in
   # its AVX-512 intrinsics as inlined by Eigen, and AVX2 + FMA carry the gain.
   add_compile_options(-march=native -mno-avx512f)
+  # GCC 12 reports out-of-bounds reads in Eigen's AVX code for 3-vectors
+  # (a 256-bit load on a path that its alignment checks never take): a known
+  # false positive of -Warray-bounds, silenced only for these builds.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    add_compile_options(-Wno-array-bounds)
+  endif()
 endif()
 # Eigen's heap alignment depends on the instruction set a file is compiled
 # for; fixing it keeps the library's and its users' allocations compatible

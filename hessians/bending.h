@@ -7,18 +7,18 @@
 ///   W = Σ_il c_i c_l (ē_i·ē_l)² / (64 |T̄|³),
 /// a quadratic form in Δ whose matrix depends on the undeformed Gram entries.
 
-#include "jet.h"
+#include "density.h"
+#include "gram.h"
 #include "stencil.h"
 
 namespace shellnewton::kernels {
 
-/// W as a jet in the six invariants (ā, b̄, c̄, Δ_0, Δ_1, Δ_2): the undeformed
-/// Gram entries (see gram.h) and the differences Δ_k = II_k − ĪI_k; with
-/// `Second` false, the value and gradient only.
-template <bool Second = true>
-Jet<6, Second> bending_density(const Vec3& undeformed_gram, const Vec3& ii_difference);
+/// W with its derivatives in the six invariants (ā, b̄, c̄, Δ_0, Δ_1, Δ_2): the undeformed
+/// Gram entries (see gram.h) and the differences Δ_k = II_k − ĪI_k.
+/// The Hessian is filled only `with_hessian`.
+Density bending_density(const Gram& undeformed, const Vec3& ii_difference, bool with_hessian);
 /// The value of bending_density alone.
-double bending_density_value(const Vec3& undeformed_gram, const Vec3& ii_difference);
+double bending_density_value(const Gram& undeformed, const Vec3& ii_difference);
 
 /// W for the face of two stencils (see stencil.h) with the same mask. Fills
 /// the gradient and the full 36 by 36 Hessian when not null; unknowns are the

@@ -10,13 +10,15 @@
 namespace shellnewton::kernels {
 
 struct Gram {
-  Vec3 entries;      ///< (a, b, c)
+  Vec3 entries;        ///< (a, b, c)
+  double det;          ///< a c − b², computed as |u × v|²: accurate for thin triangles
   Mat<3, 9> jacobian;  ///< ∂(a, b, c)/∂(p0, p1, p2)
 
   /// @param[in] p  9 coordinates p0, p1, p2
   explicit Gram(const Vec<9>& p) {
     const Vec3 u = p.segment<3>(3) - p.head<3>(), v = p.tail<3>() - p.head<3>();
     entries << u.dot(u), u.dot(v), v.dot(v);
+    det = u.cross(v).squaredNorm();  // a c − b² cancels catastrophically when u ∥ v
     jacobian.block<1, 3>(0, 3) = 2.0 * u.transpose();
     jacobian.block<1, 3>(0, 6).setZero();
     jacobian.block<1, 3>(1, 3) = v.transpose();

@@ -24,12 +24,23 @@ Vec3 projected_weight(const Vec3& w, const Vec3& unit, double length) {
   return (w - w.dot(unit) * unit) / length;
 }
 
-// H.block(a, b) −= J_aᵀ S J_b for all slot pairs of `slots`.
+// The Hessians below are symmetric: only the vertex blocks (a, b) with a <= b
+// are accumulated, which halves the work. add_block adds M to block (a, b),
+// transposed into block (b, a) when a > b.
+void add_block(Mat<18, 18>& H, int a, int b, const Mat3& M) {
+  if (a <= b)
+    H.block<3, 3>(3 * a, 3 * b) += M;
+  else
+    H.block<3, 3>(3 * b, 3 * a) += M.transpose();
+}
+
+// H −= Jᵀ S J on the slots `slots` (upper blocks only).
 template <std::size_t K>
 void subtract_congruence(const SlotBlocks& J, const Mat3& S, const std::array<int, K>& slots, Mat<18, 18>& H) {
-  for (int a : slots) {
-    const Mat3 JaS = J[a].transpose() * S;
-    for (int b : slots) H.block<3, 3>(3 * a, 3 * b).noalias() -= JaS * J[b];
+  for (std::size_t x = 0; x < K; ++x) {
+    const Mat3 JaS = J[slots[x]].transpose() * S;
+    for (std::size_t y = 0; y < K; ++y)
+      if (slots[x] <= slots[y]) H.block<3, 3>(3 * slots[x], 3 * slots[y]).noalias() -= JaS * J[slots[y]];
   }
 }
 
@@ -57,16 +68,16 @@ struct TriangleNormal {
     for (int k = 0; k < 3; ++k) J[slots[k]] += dn[k];
   }
 
-  // H += ∂²(w·n)/∂q². z is bilinear: ∂²(w·z)/∂q_a∂q_b = −[w]×, cyclically in (a, b, c).
+  // H += ∂²(w·n)/∂q² (upper blocks). z is bilinear: ∂²(w·z)/∂q_a∂q_b = −[w]×,
+  // cyclically in (a, b, c).
   void add_hessian(const Vec3& w, Mat<18, 18>& H) const {
     const Mat3 W = cross_matrix(projected_weight(w, n, length));
     const Mat3 S = normalisation_curvature(w, n, length);
     for (int k = 0; k < 3; ++k) {
-      const int a = slots[k], b = slots[(k + 1) % 3];
-      H.block<3, 3>(3 * a, 3 * b) -= W;
-      H.block<3, 3>(3 * b, 3 * a) += W;
+      add_block(H, slots[k], slots[(k + 1) % 3], -W);
       const Mat3 JkS = dz[k].transpose() * S;
-      for (int l = 0; l < 3; ++l) H.block<3, 3>(3 * a, 3 * slots[l]).noalias() -= JkS * dz[l];
+      for (int l = 0; l < 3; ++l)
+        if (slots[k] <= slots[l]) H.block<3, 3>(3 * slots[k], 3 * slots[l]).noalias() -= JkS * dz[l];
     }
   }
 };
@@ -105,7 +116,7 @@ struct EdgeNormals {
     }
   }
 
-  // H += ∂²(Σ_i w_i · N_i)/∂q² for fixed weights w_i.
+  // H += ∂²(Σ_i w_i · N_i)/∂q² for fixed weights w_i (upper blocks).
   void add_hessian(const std::array<Vec3, 3>& w, Mat<18, 18>& H) const {
     Vec3 face_weight = Vec3::Zero();  // H_w(n) is linear in w: contract the face normal once
     for (int i = 0; i < 3; ++i) {
@@ -147,7 +158,7 @@ Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 
   return ii;
 }
 
-Mat<18, 18> second_fundamental_form_hessian(const Vec<18>& q, const NeighborMask& mask, const Vec3& alpha) {
+Mat<18, 18> second_fundamental_form_hessian_upper(const Vec<18>& q, const NeighborMask& mask, const Vec3& alpha) {
   const EdgeNormals normals(q, mask, true);
   // Σ_k α_k II_k = Σ_i N_i · w_i with w_i = 2 (α_{i−1} e_{i−1} − α_{i+1} e_{i+1}).
   std::array<Vec3, 3> w;
@@ -162,11 +173,19 @@ Mat<18, 18> second_fundamental_form_hessian(const Vec<18>& q, const NeighborMask
                                                       {prev, 2.0 * alpha[next]}}};
     for (const auto& [slot, c] : coef)
       for (int t : {0, 1, 2, 3 + i}) {
-        H.block<3, 3>(3 * t, 3 * slot) += c * normals.dN[i][t].transpose();
-        H.block<3, 3>(3 * slot, 3 * t) += c * normals.dN[i][t];
+        const Mat3 term = c * normals.dN[i][t].transpose();  // block (t, slot); its mirror is block (slot, t)
+        add_block(H, t, slot, term);
+        if (t == slot) H.block<3, 3>(3 * t, 3 * t) += term.transpose();
       }
   }
   normals.add_hessian(w, H);
+  return H;
+}
+
+Mat<18, 18> second_fundamental_form_hessian(const Vec<18>& q, const NeighborMask& mask, const Vec3& alpha) {
+  Mat<18, 18> H = second_fundamental_form_hessian_upper(q, mask, alpha);
+  for (int a = 0; a < 6; ++a)
+    for (int b = 0; b < a; ++b) H.block<3, 3>(3 * a, 3 * b) = H.block<3, 3>(3 * b, 3 * a).transpose();
   return H;
 }
 

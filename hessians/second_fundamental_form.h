@@ -17,5 +17,8 @@ Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 
 /// The 18 by 18 Hessian of Σ_k α_k II_k with respect to the stencil.
 /// The weighted form is what assembly needs and costs one Hessian, not three.
 Mat<18, 18> second_fundamental_form_hessian(const Vec<18>& q, const NeighborMask& mask, const Vec3& alpha);
+/// The same with only the vertex blocks (a, b), a <= b, filled (the rest is
+/// zero): half the work, for assembly into an upper triangle.
+Mat<18, 18> second_fundamental_form_hessian_upper(const Vec<18>& q, const NeighborMask& mask, const Vec3& alpha);
 
 }  // namespace shellnewton::kernels

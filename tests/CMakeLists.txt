@@ -23,6 +23,7 @@ shellnewton_test(deformation_energy_test)
 shellnewton_test(path_energy_test)
 shellnewton_test(cli_test)
 add_dependencies(cli_test shellnewton_cli)
+target_link_libraries(cli_test PRIVATE nlohmann_json::nlohmann_json)
 
 # Builds a tiny consumer against the installed package (find_package(shellnewton)).
 add_test(NAME install_consumer

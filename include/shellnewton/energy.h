@@ -25,7 +25,9 @@ struct Material {
 struct EnergyTerms {
   double membrane = 0.0;  ///< W_mem[M̄, M] = Σ W_mem(A) |T̄|
   double bending = 0.0;   ///< W_bend[M̄, M] = Σ ‖B − B̄‖_F² |T̄|
-  double total(double eta) const { return membrane + eta * bending; }
+  /// W_mem + η W_bend; with η = 0 the bending term is not part of the model
+  /// (so an infinite bending value of a collapsed face cannot make it NaN).
+  double total(double eta) const { return eta == 0.0 ? membrane : membrane + eta * bending; }
 };
 
 /// Per-face quantities of one pair (the per-face properties of SPEC §5 output).

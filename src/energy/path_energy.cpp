@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <utility>
 #include <shellnewton/errors.h>
 
 #include "bending.h"
@@ -35,6 +36,9 @@ struct PathEnergy::Impl {
   std::vector<detail::FaceStencil> stencils;
   detail::HessianLayout layout;
   bool bending;  // η > 0: the bending term and its two-ring stencil are needed
+  // The bending values of this evaluation are needed: η > 0, or the caller
+  // asked for the terms of each step (reported even when η = 0).
+  mutable bool bending_values = false;
 
   // Workspace of one evaluation, per (shell or step, face).
   mutable std::vector<Vertices> shells;
@@ -45,6 +49,14 @@ struct PathEnergy::Impl {
 
   int num_faces() const { return topology.num_faces(); }
   bool is_free_shell(int s) const { return s >= 1 && s < steps; }
+
+  // Whether `m` already has the Hessian's pattern (then only its values are overwritten).
+  bool has_pattern(const Eigen::SparseMatrix<double>& m) const {
+    const auto& p = layout.pattern;
+    if (m.rows() != p.rows() || m.cols() != p.cols() || !m.isCompressed() || m.nonZeros() != p.nonZeros()) return false;
+    return std::equal(p.outerIndexPtr(), p.outerIndexPtr() + p.cols() + 1, m.outerIndexPtr()) &&
+           std::equal(p.innerIndexPtr(), p.innerIndexPtr() + p.nonZeros(), m.innerIndexPtr());
+  }
 
   void build_shells(const Eigen::VectorXd& x) const {
     shells.resize(steps + 1);
@@ -64,6 +76,8 @@ struct PathEnergy::Impl {
   void second_fundamental_forms(bool jacobians) const;
   void element(int k, int f, Order order, Eigen::VectorXd* grad, double* hess) const;
   void curvature_hessian(int s, int f, double* hess) const;
+  template <class Element, class Curvature>
+  void for_each_element(const Element& element, const Curvature& curvature) const;
   template <int Sides, class Block>
   void scatter_blocks(int f, int first_shell, double factor, double* hess, const Block& block) const;
   void scatter_gradient(const Vec<36>& local, int f, int first_shell, Eigen::VectorXd& grad) const;
@@ -94,7 +108,15 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
   w_mem[e] = kernels::membrane_energy(detail::gather_face_pair(shells[k - 1], shells[k], s), material.lambda,
                                       material.mu, derivatives ? &g_mem : nullptr, second ? &h_mem : nullptr);
   w_bend[e] = 0.0;
-  if (!std::isfinite(w_mem[e]) || (!derivatives && !bending)) return;
+  if (!std::isfinite(w_mem[e])) return;
+  if (!derivatives) {
+    if (bending_values) {
+      const kernels::Gram gram(detail::gather_stencil(shells[k - 1], s).head<9>());
+      const double W = kernels::bending_density_value(gram, ii[k * m + f] - ii[(k - 1) * m + f]);
+      w_bend[e] = std::isfinite(W) ? W : kInfinity;
+    }
+    return;
+  }
 
   // Local unknowns: undeformed stencil (0..17), deformed stencil (18..35); E = K Σ W.
   const double scale = steps;
@@ -114,39 +136,28 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
 
   const kernels::Gram gram(detail::gather_stencil(shells[k - 1], s).head<9>());
   const Vec3 difference = ii[k * m + f] - ii[(k - 1) * m + f];
-  if (!derivatives) {
-    const double W = kernels::bending_density_value(gram.entries, difference);
-    w_bend[e] = std::isfinite(W) ? W : kInfinity;
-    return;
-  }
-  kernels::Jet<6> W;
-  if (second) {
-    W = kernels::bending_density<true>(gram.entries, difference);
-  } else {
-    const kernels::Jet<6, false> first = kernels::bending_density<false>(gram.entries, difference);
-    W.v = first.v;
-    W.g = first.g;
-  }
-  w_bend[e] = std::isfinite(W.v) ? W.v : kInfinity;
-  if (!std::isfinite(W.v)) return;
-  alpha[e] = W.g.tail<3>();
+  const kernels::Density W = kernels::bending_density(gram, difference, second);
+  w_bend[e] = std::isfinite(W.value) ? W.value : kInfinity;
+  if (!std::isfinite(W.value)) return;
+  alpha[e] = W.gradient.tail<3>();
 
   // Invariants z = (ḡ, Δ): ḡ on the undeformed face, Δ = II(deformed) − II(undeformed).
   const double eta = material.eta;
-  const Mat<3, 18> zero = Mat<3, 18>::Zero();
-  const Mat<3, 18>& jac_u = is_free_shell(k - 1) ? ii_jacobian[(k - 1) * m + f] : zero;
-  const Mat<3, 18>& jac_d = is_free_shell(k) ? ii_jacobian[k * m + f] : zero;
-  g.head<9>().noalias() += eta * (gram.jacobian.transpose() * W.g.head<3>());
-  g.head<18>().noalias() -= eta * (jac_u.transpose() * W.g.tail<3>());
-  g.tail<18>().noalias() += eta * (jac_d.transpose() * W.g.tail<3>());
+  static const Mat<3, 18> kZero = Mat<3, 18>::Zero();  // a fixed shell's II has no derivative
+  const auto& jacobian = std::as_const(ii_jacobian);
+  const Mat<3, 18>& jac_u = is_free_shell(k - 1) ? jacobian[(k - 1) * m + f] : kZero;
+  const Mat<3, 18>& jac_d = is_free_shell(k) ? jacobian[k * m + f] : kZero;
+  g.head<9>().noalias() += eta * (gram.jacobian.transpose() * W.gradient.head<3>());
+  g.head<18>().noalias() -= eta * (jac_u.transpose() * W.gradient.tail<3>());
+  g.tail<18>().noalias() += eta * (jac_d.transpose() * W.gradient.tail<3>());
   scatter_gradient(scale * g, f, k - 1, *grad);
   if (!second) return;
 
   // Block (a, b) of Jᵀ W'' J is D_aᵀ Y_b + G_aᵀ Z_b with D_a = ∂Δ/∂q_a,
   // G_a = ∂ḡ/∂q_a (undeformed face only), Y_b = W_ΔΔ D_b + W_Δḡ G_b and
   // Z_b = W_ḡΔ D_b + W_ḡḡ G_b; built per vertex so no 36×36 matrix is formed.
-  const Mat3 Hgg = eta * W.h.topLeftCorner<3, 3>(), Hgd = eta * W.h.topRightCorner<3, 3>();
-  const Mat3 Hdd = eta * W.h.bottomRightCorner<3, 3>();
+  const Mat3 Hgg = eta * W.hessian.topLeftCorner<3, 3>(), Hgd = eta * W.hessian.topRightCorner<3, 3>();
+  const Mat3 Hdd = eta * W.hessian.bottomRightCorner<3, 3>();
   std::array<std::array<Mat3, 6>, 2> D, Y, Z;
   for (int b = 0; b < 6; ++b) {
     D[0][b] = -jac_u.block<3, 3>(0, 3 * b);
@@ -161,7 +172,7 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
       Z[0][b].noalias() += Hgg * Gb;
     }
   }
-  const Mat3 gram_curvature = kernels::Gram::vertex_weights(eta * W.g.head<3>());
+  const Mat3 gram_curvature = kernels::Gram::vertex_weights(eta * W.gradient.head<3>());
   scatter_blocks<2>(f, k - 1, scale, hess, [&](int sa, int a, int sb, int b) -> Mat3 {
     Mat3 block = D[sa][a].transpose() * Y[sb][b];
     if (sa == 0 && a < 3) {
@@ -179,11 +190,57 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
 void PathEnergy::Impl::curvature_hessian(int s, int f, double* hess) const {
   const int m = num_faces();
   const Vec3 weight = alpha[(s - 1) * m + f] - alpha[s * m + f];
-  const Mat<18, 18> H = kernels::second_fundamental_form_hessian(detail::gather_stencil(shells[s], stencils[f]),
-                                                                 stencils[f].mask, weight);
+  const Mat<18, 18> H = kernels::second_fundamental_form_hessian_upper(
+      detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask, weight);
   scatter_blocks<1>(f, s, steps * material.eta, hess, [&](int, int a, int, int b) -> Mat3 {
-    return H.block<3, 3>(3 * a, 3 * b);
+    return a <= b ? Mat3(H.block<3, 3>(3 * a, 3 * b)) : Mat3(H.block<3, 3>(3 * b, 3 * a).transpose());
   });
+}
+
+// Calls element(k, f) for every step k and face f and then curvature(s, f)
+// for every free shell s and face f (after the elements of steps s and s+1,
+// whose α it needs), so that no two concurrent calls write the same entry of
+// the gradient or the Hessian.
+template <class Element, class Curvature>
+void PathEnergy::Impl::for_each_element(const Element& element, const Curvature& curvature) const {
+  const int m = num_faces();
+  const auto all_faces = [m](const auto& body, int index) {
+    for (int f = 0; f < m; ++f) body(index, f);
+  };
+  if (threads == 1) {
+    for (int k = 1; k <= steps; ++k) all_faces(element, k);
+    for (int s = 1; s < steps; ++s) all_faces(curvature, s);
+  } else if (steps >= 2 * threads) {
+    // Each thread takes a run of at least two consecutive steps. Runs share
+    // only the shell between them, which the later run's first step writes:
+    // those steps wait for one barrier. Two barriers in all, so the scheme
+    // stays fast when the cores are shared.
+#pragma omp parallel num_threads(threads)
+    {
+      const int t = omp_get_thread_num(), count = omp_get_num_threads();
+      const int first = 1 + t * steps / count, last = (t + 1) * steps / count;
+      for (int k = first + 1; k <= last; ++k) all_faces(element, k);
+      for (int s = first + 1; s < last; ++s) all_faces(curvature, s);
+#pragma omp barrier
+      all_faces(element, first);
+      for (const int s : {first - 1, first})
+        if (is_free_shell(s)) all_faces(curvature, s);
+    }
+  } else {
+    // Few steps: steps of one parity and faces of one colour share no unknown.
+    for (int parity = 1; parity >= 0; --parity)
+      for (const auto& faces : layout.colors) {
+        const int count = static_cast<int>(faces.size());
+        const int parity_steps = (steps - parity) / 2 + parity;  // steps k with k % 2 == parity, 1 <= k <= K
+#pragma omp parallel for schedule(dynamic, 8) num_threads(threads)
+        for (int e = 0; e < parity_steps * count; ++e) element(2 * (e / count) + 2 - parity, faces[e % count]);
+      }
+    for (const auto& faces : layout.colors) {
+      const int count = static_cast<int>(faces.size());
+#pragma omp parallel for schedule(dynamic, 8) num_threads(threads)
+      for (int e = 0; e < (steps - 1) * count; ++e) curvature(e / count + 1, faces[e % count]);
+    }
+  }
 }
 
 // Adds factor · block(side_a, slot_a, side_b, slot_b) for every pair of stencil
@@ -241,11 +298,12 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
   w_mem.assign(static_cast<std::size_t>(steps) * m, 0.0);
   w_bend.assign(w_mem.size(), 0.0);
   alpha.assign(w_mem.size(), Vec3::Zero());
-  if (bending) second_fundamental_forms(order != Order::kValue);
+  bending_values = bending || step_terms != nullptr;
+  if (bending_values) second_fundamental_forms(bending && order != Order::kValue);
   double* hess_values = nullptr;
   if (grad) grad->setZero(n);
   if (hess) {
-    if (hess->rows() != n || hess->nonZeros() != layout.pattern.nonZeros() || !hess->isCompressed()) *hess = layout.pattern;
+    if (!has_pattern(*hess)) *hess = layout.pattern;
     hess_values = hess->valuePtr();
     std::fill(hess_values, hess_values + hess->nonZeros(), 0.0);
   }
@@ -254,23 +312,11 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
 #pragma omp parallel for schedule(static) num_threads(threads)
     for (int e = 0; e < steps * m; ++e) element(e / m + 1, e % m, order, nullptr, nullptr);
   } else {
-    // Steps of one parity and faces of one colour never share an unknown pair.
-    for (int parity = 1; parity >= 0; --parity)
-      for (const auto& faces : layout.colors) {
-        const int count = static_cast<int>(faces.size());
-        const int parity_steps = (steps - parity) / 2 + parity;  // steps k with k % 2 == parity, 1 <= k <= K
-#pragma omp parallel for schedule(dynamic, 8) num_threads(threads)
-        for (int e = 0; e < parity_steps * count; ++e) {
-          const int k = 2 * (e / count) + (parity == 1 ? 1 : 2);
-          element(k, faces[e % count], order, grad, hess_values);
-        }
-      }
-    if (order == Order::kHessian && bending)
-      for (const auto& faces : layout.colors) {
-        const int count = static_cast<int>(faces.size());
-#pragma omp parallel for schedule(dynamic, 8) num_threads(threads)
-        for (int e = 0; e < (steps - 1) * count; ++e) curvature_hessian(e / count + 1, faces[e % count], hess_values);
-      }
+    const bool curvature = order == Order::kHessian && bending;
+    for_each_element([&](int k, int f) { element(k, f, order, grad, hess_values); },
+                     [&](int shell, int f) {
+                       if (curvature) curvature_hessian(shell, f, hess_values);
+                     });
   }
 
   // Sum in a fixed order, so the value does not depend on the thread count.

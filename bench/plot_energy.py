@@ -1,0 +1,32 @@
+#!/usr/bin/python3
+"""Chart of bench_energy.json: time of E, grad E and the Hessian assembly on the
+finger (K = 8), per thread count, against the issue's targets.
+
+    /usr/bin/python3 bench/plot_energy.py RESULTS_DIR
+"""
+import json
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+folder = sys.argv[1] if len(sys.argv) > 1 else "."
+rows = json.load(open(f"{folder}/bench_energy.json"))
+fig, axes = plt.subplots(1, 3, figsize=(11, 3.6))
+for ax, (key, title, target) in zip(
+    axes,
+    [("energy_seconds", "E", None), ("gradient_seconds", "∇E", 0.020), ("hessian_seconds", "Hessian", 0.100)],
+):
+    labels = [f"{r['scene']}\n{r['threads']} thr" for r in rows]
+    ax.bar(range(len(rows)), [1e3 * r[key] for r in rows], color=["#4c72b0" if r["threads"] == 1 else "#dd8452" for r in rows])
+    ax.set_xticks(range(len(rows)), labels, fontsize=7)
+    ax.set_title(f"{title} (finger, K = 8, η = 1e-4)", fontsize=9)
+    ax.set_ylabel("ms")
+    if target:
+        ax.axhline(1e3 * target, color="k", ls="--", lw=1)
+        ax.text(len(rows) - 0.5, 1e3 * target, "target (2 threads)", ha="right", va="bottom", fontsize=7)
+fig.tight_layout()
+fig.savefig(f"{folder}/bench_energy.png", dpi=120)
+print(f"wrote {folder}/bench_energy.png")
