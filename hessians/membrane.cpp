@@ -17,8 +17,8 @@ namespace {
 // triangle; the derivatives from the form above.
 double area_of(double det_u) { return 0.5 * std::sqrt(det_u); }
 
-Density membrane_density(const Gram& undeformed, const Gram& deformed, double lambda, double mu, bool with_hessian,
-                         bool want_gradient = true) {
+Density membrane_density_impl(const Gram& undeformed, const Gram& deformed, double lambda, double mu,
+                              bool with_hessian, bool want_gradient) {
   const Vec3 &gu = undeformed.entries, &gd = deformed.entries;
   const double det_u = undeformed.det, det_d = deformed.det;
   const Vec3 delta = gd - gu;
@@ -71,11 +71,15 @@ Density membrane_density(const Gram& undeformed, const Gram& deformed, double la
   return W;
 }
 
-double membrane_density_value(const Gram& undeformed, const Gram& deformed, double lambda, double mu) {
-  return membrane_density(undeformed, deformed, lambda, mu, false, false).value;
+}  // namespace
+
+Density membrane_density(const Gram& undeformed, const Gram& deformed, double lambda, double mu, bool with_hessian) {
+  return membrane_density_impl(undeformed, deformed, lambda, mu, with_hessian, true);
 }
 
-}  // namespace
+double membrane_density_value(const Gram& undeformed, const Gram& deformed, double lambda, double mu) {
+  return membrane_density_impl(undeformed, deformed, lambda, mu, false, false).value;
+}
 
 MembraneStrain membrane_strain(const Vec<18>& x) {
   const Gram undeformed(x.head<9>()), deformed(x.tail<9>());

@@ -5,9 +5,18 @@
 /// with tr A = tr(Ḡ⁻¹G), det A = det G / det Ḡ, Ḡ and G the Gram matrices of
 /// the edges q1 − q0, q2 − q0 of the undeformed and the deformed triangle.
 
+#include "density.h"
+#include "gram.h"
 #include "stencil.h"
 
 namespace shellnewton::kernels {
+
+/// W with its derivatives in the six invariants (ā, b̄, c̄, a, b, c): the Gram
+/// entries of the undeformed and the deformed triangle (see gram.h); the
+/// Hessian is filled only `with_hessian`. Both determinants must be > 0.
+Density membrane_density(const Gram& undeformed, const Gram& deformed, double lambda, double mu, bool with_hessian);
+/// The value of membrane_density alone.
+double membrane_density_value(const Gram& undeformed, const Gram& deformed, double lambda, double mu);
 
 /// Strain measures of the deformed triangle against the undeformed one.
 struct MembraneStrain {

@@ -29,15 +29,12 @@ struct HessianLayout {
   Eigen::Index index(int shell, int free_vertex, int c) const {
     return 3 * (static_cast<Eigen::Index>(shell - 1) * num_free + free_vertex) + c;
   }
-  // Position in the value array of the 3×3 block (row shell, row stencil slot i) ×
-  // (column shell, column stencil slot j) of face f at coordinates (0, c);
-  // the row coordinate r adds r. Requires row shell = column shell − 1, or the
-  // same shell with the row vertex's free index <= the column vertex's.
-  Eigen::Index position(int f, int row_shell, int i, int column_shell, int j, int column_free, int c) const {
-    const Eigen::Index base = pattern.outerIndexPtr()[index(column_shell, column_free, c)];
-    const Eigen::Index previous = column_shell >= 2 ? 3 * degree[column_free] : 0;
-    return base + (row_shell == column_shell ? previous : 0) + 3 * rank[f][6 * i + j];
-  }
+  // Where the 3×3 block (row shell, row stencil slot i) × (column shell,
+  // column stencil slot j) of face f lies: in column c of the column vertex,
+  // at pattern.outerIndexPtr()[index(column shell, column vertex, c)] plus
+  //   (same shell ? 3 · degree[column vertex] if column shell >= 2 : 0) + 3 · rank[f][6 i + j]
+  // plus the row coordinate. The row shell is the column shell − 1, or the same
+  // shell with the row vertex's free index <= the column vertex's.
 };
 
 /// Builds the layout for K steps; `bending` selects the two-ring (bending)

@@ -34,6 +34,7 @@ struct PathEnergy::Impl {
   std::vector<int> fixed;
   int threads = omp_get_max_threads();
   std::vector<detail::FaceStencil> stencils;
+  std::vector<char> face_has_free;  // some vertex of the face's stencil is free
   detail::HessianLayout layout;
   bool bending;  // η > 0: the bending term and its two-ring stencil are needed
   // The bending values of this evaluation are needed: η > 0, or the caller
@@ -50,10 +51,15 @@ struct PathEnergy::Impl {
   int num_faces() const { return topology.num_faces(); }
   bool is_free_shell(int s) const { return s >= 1 && s < steps; }
 
-  // Whether `m` already has the Hessian's pattern (then only its values are overwritten).
+  // Whether `m` already has the Hessian's pattern (then only its values are
+  // overwritten). The index arrays of the matrix filled last are remembered,
+  // so the full comparison is paid once per matrix, not per evaluation.
+  mutable const int* last_outer = nullptr;
+  mutable const int* last_inner = nullptr;
   bool has_pattern(const Eigen::SparseMatrix<double>& m) const {
     const auto& p = layout.pattern;
     if (m.rows() != p.rows() || m.cols() != p.cols() || !m.isCompressed() || m.nonZeros() != p.nonZeros()) return false;
+    if (m.outerIndexPtr() == last_outer && m.innerIndexPtr() == last_inner) return true;
     return std::equal(p.outerIndexPtr(), p.outerIndexPtr() + p.cols() + 1, m.outerIndexPtr()) &&
            std::equal(p.innerIndexPtr(), p.innerIndexPtr() + p.nonZeros(), m.innerIndexPtr());
   }
@@ -102,84 +108,95 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
   const int m = num_faces();
   const int e = (k - 1) * m + f;
   const detail::FaceStencil& s = stencils[f];
-  const bool derivatives = order != Order::kValue, second = order == Order::kHessian;
-  Vec<18> g_mem;
-  Mat<18, 18> h_mem;
-  w_mem[e] = kernels::membrane_energy(detail::gather_face_pair(shells[k - 1], shells[k], s), material.lambda,
-                                      material.mu, derivatives ? &g_mem : nullptr, second ? &h_mem : nullptr);
+  // A face whose stencil is fixed, or a step between fixed shells, has no
+  // derivatives to contribute: only its value is computed.
+  const bool derivatives = order != Order::kValue && face_has_free[f] && (is_free_shell(k - 1) || is_free_shell(k));
+  const bool second = derivatives && order == Order::kHessian;
+  const kernels::Gram gu(detail::gather_face(shells[k - 1], s)), gd(detail::gather_face(shells[k], s));
   w_bend[e] = 0.0;
-  if (!std::isfinite(w_mem[e])) return;
+  if (!(gu.det > 0.0) || !(gd.det > 0.0)) {  // det A <= 0: a collapsed (or degenerate) triangle
+    w_mem[e] = kInfinity;
+    return;
+  }
+  const Vec3 difference = bending_values ? Vec3(ii[k * m + f] - ii[(k - 1) * m + f]) : Vec3::Zero();
+  const auto finite_or_infinity = [](double v) { return std::isfinite(v) ? v : kInfinity; };
   if (!derivatives) {
-    if (bending_values) {
-      const kernels::Gram gram(detail::gather_stencil(shells[k - 1], s).head<9>());
-      const double W = kernels::bending_density_value(gram, ii[k * m + f] - ii[(k - 1) * m + f]);
-      w_bend[e] = std::isfinite(W) ? W : kInfinity;
-    }
+    w_mem[e] = finite_or_infinity(kernels::membrane_density_value(gu, gd, material.lambda, material.mu));
+    if (bending_values) w_bend[e] = finite_or_infinity(kernels::bending_density_value(gu, difference));
     return;
   }
-
-  // Local unknowns: undeformed stencil (0..17), deformed stencil (18..35); E = K Σ W.
-  const double scale = steps;
-  Vec<36> g = Vec<36>::Zero();
-  for (int a = 0; a < 3; ++a) {
-    g.segment<3>(3 * a) = g_mem.segment<3>(3 * a);
-    g.segment<3>(18 + 3 * a) = g_mem.segment<3>(9 + 3 * a);
+  const kernels::Density Wm = kernels::membrane_density(gu, gd, material.lambda, material.mu, second);
+  w_mem[e] = finite_or_infinity(Wm.value);
+  kernels::Density Wb;
+  if (bending) {
+    Wb = kernels::bending_density(gu, difference, second);
+    w_bend[e] = finite_or_infinity(Wb.value);
+    alpha[e] = Wb.gradient.tail<3>();
   }
-  if (!bending) {
-    scatter_gradient(scale * g, f, k - 1, *grad);
-    if (second)
-      scatter_blocks<2>(f, k - 1, scale, hess, [&](int sa, int a, int sb, int b) -> Mat3 {
-        return h_mem.block<3, 3>(9 * sa + 3 * a, 9 * sb + 3 * b);
-      });
-    return;
-  }
+  if (!std::isfinite(w_mem[e] + w_bend[e])) return;
 
-  const kernels::Gram gram(detail::gather_stencil(shells[k - 1], s).head<9>());
-  const Vec3 difference = ii[k * m + f] - ii[(k - 1) * m + f];
-  const kernels::Density W = kernels::bending_density(gram, difference, second);
-  w_bend[e] = std::isfinite(W.value) ? W.value : kInfinity;
-  if (!std::isfinite(W.value)) return;
-  alpha[e] = W.gradient.tail<3>();
-
-  // Invariants z = (ḡ, Δ): ḡ on the undeformed face, Δ = II(deformed) − II(undeformed).
-  const double eta = material.eta;
+  // E = K Σ (W_mem + η W_bend) in the invariants z = (ḡ, g, Δ): the Gram
+  // entries of the undeformed and the deformed face, and Δ = II(deformed) −
+  // II(undeformed). Their Jacobians per stencil vertex: G_a = ∂ḡ/∂q_a and
+  // Gd_a = ∂g/∂q_a (face vertices of one shell), D_a = ∂Δ/∂q_a (whole stencil).
+  const double K = steps, K_eta = steps * material.eta;
+  const Vec3 w_u = K * Wm.gradient.head<3>() + K_eta * Wb.gradient.head<3>();
+  const Vec3 w_g = K * Wm.gradient.tail<3>(), w_d = K_eta * Wb.gradient.tail<3>();
   static const Mat<3, 18> kZero = Mat<3, 18>::Zero();  // a fixed shell's II has no derivative
   const auto& jacobian = std::as_const(ii_jacobian);
-  const Mat<3, 18>& jac_u = is_free_shell(k - 1) ? jacobian[(k - 1) * m + f] : kZero;
-  const Mat<3, 18>& jac_d = is_free_shell(k) ? jacobian[k * m + f] : kZero;
-  g.head<9>().noalias() += eta * (gram.jacobian.transpose() * W.gradient.head<3>());
-  g.head<18>().noalias() -= eta * (jac_u.transpose() * W.gradient.tail<3>());
-  g.tail<18>().noalias() += eta * (jac_d.transpose() * W.gradient.tail<3>());
-  scatter_gradient(scale * g, f, k - 1, *grad);
+  const Mat<3, 18>& jac_u = bending && is_free_shell(k - 1) ? jacobian[(k - 1) * m + f] : kZero;
+  const Mat<3, 18>& jac_d = bending && is_free_shell(k) ? jacobian[k * m + f] : kZero;
+  Vec<36> g = Vec<36>::Zero();  // undeformed stencil (0..17), deformed stencil (18..35)
+  g.head<9>().noalias() = gu.jacobian.transpose() * w_u;
+  g.segment<9>(18).noalias() = gd.jacobian.transpose() * w_g;
+  if (bending) {
+    g.head<18>().noalias() -= jac_u.transpose() * w_d;
+    g.tail<18>().noalias() += jac_d.transpose() * w_d;
+  }
+  scatter_gradient(g, f, k - 1, *grad);
   if (!second) return;
 
-  // Block (a, b) of Jᵀ W'' J is D_aᵀ Y_b + G_aᵀ Z_b with D_a = ∂Δ/∂q_a,
-  // G_a = ∂ḡ/∂q_a (undeformed face only), Y_b = W_ΔΔ D_b + W_Δḡ G_b and
-  // Z_b = W_ḡΔ D_b + W_ḡḡ G_b; built per vertex so no 36×36 matrix is formed.
-  const Mat3 Hgg = eta * W.hessian.topLeftCorner<3, 3>(), Hgd = eta * W.hessian.topRightCorner<3, 3>();
-  const Mat3 Hdd = eta * W.hessian.bottomRightCorner<3, 3>();
-  std::array<std::array<Mat3, 6>, 2> D, Y, Z;
-  for (int b = 0; b < 6; ++b) {
-    D[0][b] = -jac_u.block<3, 3>(0, 3 * b);
-    D[1][b] = jac_d.block<3, 3>(0, 3 * b);
-    for (int side = 0; side < 2; ++side) {
-      Y[side][b].noalias() = Hdd * D[side][b];
-      Z[side][b].noalias() = Hgd * D[side][b];
+  // Block (a, b) of Jᵀ (∂²E/∂z²) J, built per stencil vertex (no 36×36 matrix):
+  // Y_b = (∂²E/∂z²) J_b split by invariant, then block = J_aᵀ Y_b.
+  const Mat3 Huu = K * Wm.hessian.topLeftCorner<3, 3>() + K_eta * Wb.hessian.topLeftCorner<3, 3>();
+  const Mat3 Hug = K * Wm.hessian.topRightCorner<3, 3>(), Hgg = K * Wm.hessian.bottomRightCorner<3, 3>();
+  const Mat3 Hud = K_eta * Wb.hessian.topRightCorner<3, 3>(), Hdd = K_eta * Wb.hessian.bottomRightCorner<3, 3>();
+  const int slots = layout.stencil_slots;
+  struct VertexFactors {
+    Mat3 D, Yu, Yg, Yd;
+  };
+  std::array<std::array<VertexFactors, 6>, 2> v;
+  for (int side = 0; side < 2; ++side)
+    for (int b = 0; b < slots; ++b) {
+      VertexFactors& x = v[side][b];
+      x.D = side == 0 ? Mat3(-jac_u.block<3, 3>(0, 3 * b)) : Mat3(jac_d.block<3, 3>(0, 3 * b));
+      x.Yu.noalias() = Hud * x.D;
+      x.Yg.setZero();
+      x.Yd.noalias() = Hdd * x.D;
+      if (b >= 3) continue;
+      if (side == 0) {
+        const Mat3 G = gu.jacobian.block<3, 3>(0, 3 * b);
+        x.Yu.noalias() += Huu * G;
+        x.Yg.noalias() += Hug.transpose() * G;
+        x.Yd.noalias() += Hud.transpose() * G;
+      } else {
+        const Mat3 G = gd.jacobian.block<3, 3>(0, 3 * b);
+        x.Yu.noalias() += Hug * G;
+        x.Yg.noalias() += Hgg * G;
+      }
     }
-    if (b < 3) {
-      const Mat3 Gb = gram.jacobian.block<3, 3>(0, 3 * b);
-      Y[0][b].noalias() += Hgd.transpose() * Gb;
-      Z[0][b].noalias() += Hgg * Gb;
+  // The Gram entries are quadratic: their curvature weighted by ∂E/∂ḡ, ∂E/∂g.
+  const Mat3 curvature_u = kernels::Gram::vertex_weights(w_u), curvature_d = kernels::Gram::vertex_weights(w_g);
+  scatter_blocks<2>(f, k - 1, 1.0, hess, [&](int sa, int a, int sb, int b) -> Mat3 {
+    const VertexFactors& y = v[sb][b];
+    Mat3 block = v[sa][a].D.transpose() * y.Yd;
+    if (a < 3) {
+      if (sa == 0)
+        block.noalias() += gu.jacobian.block<3, 3>(0, 3 * a).transpose() * y.Yu;
+      else
+        block.noalias() += gd.jacobian.block<3, 3>(0, 3 * a).transpose() * y.Yg;
+      if (sa == sb && b < 3) block.diagonal().array() += (sa == 0 ? curvature_u : curvature_d)(a, b);
     }
-  }
-  const Mat3 gram_curvature = kernels::Gram::vertex_weights(eta * W.gradient.head<3>());
-  scatter_blocks<2>(f, k - 1, scale, hess, [&](int sa, int a, int sb, int b) -> Mat3 {
-    Mat3 block = D[sa][a].transpose() * Y[sb][b];
-    if (sa == 0 && a < 3) {
-      block.noalias() += gram.jacobian.block<3, 3>(0, 3 * a).transpose() * Z[sb][b];
-      if (sb == 0 && b < 3) block.diagonal().array() += gram_curvature(a, b);
-    }
-    if (a < 3 && b < 3) block += h_mem.block<3, 3>(9 * sa + 3 * a, 9 * sb + 3 * b);
     return block;
   });
 }
@@ -188,6 +205,7 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
 // weighted Hessian per face for both steps it belongs to (+α as the deformed
 // shell of step s, −α as the undeformed shell of step s+1).
 void PathEnergy::Impl::curvature_hessian(int s, int f, double* hess) const {
+  if (!face_has_free[f]) return;
   const int m = num_faces();
   const Vec3 weight = alpha[(s - 1) * m + f] - alpha[s * m + f];
   const Mat<18, 18> H = kernels::second_fundamental_form_hessian_upper(
@@ -250,24 +268,34 @@ template <int Sides, class Block>
 void PathEnergy::Impl::scatter_blocks(int f, int first_shell, double factor, double* hess, const Block& block) const {
   const auto& st = stencils[f];
   const int slots = layout.stencil_slots;
+  const int* outer = layout.pattern.outerIndexPtr();
+  std::array<int, 6> free;
+  for (int i = 0; i < slots; ++i) free[i] = st.vertex[i] < 0 ? -1 : layout.free_index[st.vertex[i]];
   for (int sj = 0; sj < Sides; ++sj) {
     const int column_shell = first_shell + sj;
     if (!is_free_shell(column_shell)) continue;
     for (int j = 0; j < slots; ++j) {
-      const int b = st.vertex[j] < 0 ? -1 : layout.free_index[st.vertex[j]];
+      const int b = free[j];
       if (b < 0) continue;
+      // The three columns of vertex b; rows of the same shell follow those of the previous one.
+      double* const column[3] = {hess + outer[layout.index(column_shell, b, 0)],
+                                 hess + outer[layout.index(column_shell, b, 1)],
+                                 hess + outer[layout.index(column_shell, b, 2)]};
+      const int previous = column_shell >= 2 ? 3 * layout.degree[b] : 0;
       for (int si = 0; si <= sj; ++si) {
         const int row_shell = first_shell + si;
         if (!is_free_shell(row_shell)) continue;
         for (int i = 0; i < slots; ++i) {
-          const int a = st.vertex[i] < 0 ? -1 : layout.free_index[st.vertex[i]];
+          const int a = free[i];
           if (a < 0 || (si == sj && a > b)) continue;
-          const bool diagonal = si == sj && a == b;
+          const int offset = (si == sj ? previous : 0) + 3 * layout.rank[f][6 * i + j];
           const Mat3 values = factor * block(si, i, sj, j);
-          for (int c = 0; c < 3; ++c) {
-            double* column = hess + layout.position(f, row_shell, i, column_shell, j, b, c);
-            const int rows = diagonal ? c + 1 : 3;
-            for (int r = 0; r < rows; ++r) column[r] += values(r, c);
+          if (si == sj && a == b) {  // the vertex's own block: its upper triangle only
+            for (int c = 0; c < 3; ++c)
+              for (int r = 0; r <= c; ++r) column[c][offset + r] += values(r, c);
+          } else {
+            for (int c = 0; c < 3; ++c)
+              for (int r = 0; r < 3; ++r) column[c][offset + r] += values(r, c);
           }
         }
       }
@@ -304,8 +332,12 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
   if (grad) grad->setZero(n);
   if (hess) {
     if (!has_pattern(*hess)) *hess = layout.pattern;
+    last_outer = hess->outerIndexPtr();
+    last_inner = hess->innerIndexPtr();
     hess_values = hess->valuePtr();
-    std::fill(hess_values, hess_values + hess->nonZeros(), 0.0);
+    const Eigen::Index nnz = hess->nonZeros();
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (Eigen::Index i = 0; i < nnz; ++i) hess_values[i] = 0.0;
   }
 
   if (order == Order::kValue) {
@@ -360,6 +392,12 @@ PathEnergy::PathEnergy(Topology topology, Vertices start, Vertices end, int step
   p.bending = material.eta > 0.0;
   p.stencils = detail::face_stencils(p.topology);
   p.layout = detail::build_hessian_layout(p.topology, p.stencils, p.bending, steps, p.fixed);
+  p.face_has_free.assign(p.stencils.size(), 0);
+  for (std::size_t f = 0; f < p.stencils.size(); ++f)
+    for (int slot = 0; slot < p.layout.stencil_slots; ++slot) {
+      const int v = p.stencils[f].vertex[slot];
+      if (v >= 0 && p.layout.free_index[v] >= 0) p.face_has_free[f] = 1;
+    }
 }
 
 PathEnergy::~PathEnergy() = default;

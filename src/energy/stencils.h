@@ -37,6 +37,13 @@ inline kernels::Vec<18> gather_stencil(const Vertices& V, const FaceStencil& s) 
   return q;
 }
 
+/// The 9 coordinates of the face's own vertices.
+inline kernels::Vec<9> gather_face(const Vertices& V, const FaceStencil& s) {
+  kernels::Vec<9> p;
+  for (int i = 0; i < 3; ++i) p.segment<3>(3 * i) = V.row(s.vertex[i]);
+  return p;
+}
+
 /// The membrane kernel's 18 coordinates: the face in the undeformed, then in the deformed shell.
 inline kernels::Vec<18> gather_face_pair(const Vertices& undeformed, const Vertices& deformed, const FaceStencil& s) {
   kernels::Vec<18> x;
