@@ -66,6 +66,7 @@ add_library(shellnewton_lib SHARED
   src/solvers/monitor.cpp
   src/solvers/newton.cpp
   src/solvers/solve.cpp
+  src/io/output.cpp
 )
 add_library(shellnewton::shellnewton ALIAS shellnewton_lib)
 set_target_properties(shellnewton_lib PROPERTIES OUTPUT_NAME shellnewton EXPORT_NAME shellnewton)
@@ -89,11 +90,13 @@ target_link_libraries(shellnewton_lib
           nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 
 # The command-line tool.
-add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp)
+add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp
+                               src/cli/scene.cpp src/cli/solve_command.cpp)
 set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
 target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(shellnewton_cli PRIVATE shellnewton_lib CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(shellnewton_cli PRIVATE shellnewton_lib CLI11::CLI11 nlohmann_json::nlohmann_json
+                                              tomlplusplus::tomlplusplus)
 
 # Installation as a CMake package: find_package(shellnewton), target shellnewton::shellnewton.
 include(CMakePackageConfigHelpers)

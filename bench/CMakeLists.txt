@@ -4,3 +4,8 @@ add_executable(bench_energy bench_energy.cpp)
 target_compile_options(bench_energy PRIVATE ${SHELLNEWTON_WARNINGS})
 target_compile_definitions(bench_energy PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 target_link_libraries(bench_energy PRIVATE shellnewton_lib OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
+
+add_executable(bench_newton bench_newton.cpp)
+target_compile_options(bench_newton PRIVATE ${SHELLNEWTON_WARNINGS})
+target_compile_definitions(bench_newton PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+target_link_libraries(bench_newton PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)

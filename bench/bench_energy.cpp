@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "options.h"
+
 namespace {
 
 double median_seconds(int repeats, const std::function<void()>& work) {
@@ -33,18 +35,9 @@ double median_seconds(int repeats, const std::function<void()>& work) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string data = SHELLNEWTON_DATA_DIR, out = ".";
-  int repeats = 11;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string flag = argv[i];
-    if (flag == "--data") data = argv[i + 1];
-    else if (flag == "--out") out = argv[i + 1];
-    else if (flag == "--repeats") repeats = std::max(1, std::stoi(argv[i + 1]));
-    else {
-      std::fprintf(stderr, "bench_energy: unknown option %s\n", flag.c_str());
-      return 1;
-    }
-  }
+  auto options = shellnewton::bench::parse_options(argc, argv, {{"data", SHELLNEWTON_DATA_DIR}, {"out", "."}, {"repeats", "11"}});
+  const std::string data = options["data"], out = options["out"];
+  const int repeats = std::max(1, std::stoi(options["repeats"]));
   using namespace shellnewton;
   const Mesh a = read_mesh(data + "/finger/finger0.ply"), b = read_mesh(data + "/finger/finger1.ply");
   const Topology topology = build_topology(a.faces, static_cast<int>(a.vertices.rows()), "finger0.ply");

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds, and runs the main job on a bundled example:
-# the energy of deforming the finger (data/finger) and the path energy of the
-# two-shell path between its poses.
+# the discrete geodesic between the two poses of the finger (scenes/finger.toml),
+# written to shellnewton-out/ (shells and report.json).
 set -euo pipefail
 # shellcheck source=scripts/setup.sh
 source "$(dirname "${BASH_SOURCE[0]}")/setup.sh"
@@ -10,5 +10,4 @@ configure_and_build -- --target shellnewton_cli
 
 cd "$SHELLNEWTON_ROOT"
 shellnewton="$SHELLNEWTON_BUILD_DIR/shellnewton"
-"$shellnewton" energy --undeformed data/finger/finger0.ply --deformed data/finger/finger1.ply --eta 1e-4
-"$shellnewton" path-energy data/finger/finger0.ply data/finger/finger1.ply --eta 1e-4 --json
+"$shellnewton" solve scenes/finger.toml --out shellnewton-out

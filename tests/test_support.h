@@ -82,27 +82,6 @@ inline MatrixXd select_columns(const Eigen::SparseMatrix<double>& m, const std::
 // Central finite differences: error O(h²) from truncation plus O(ε|f|/h)
 // from round-off, so h ≈ 1e-5 × (length scale) balances them near 1e-10.
 
-/// Entry r: (f(x + h e_i) − f(x − h e_i)) / 2h with i = indices[r].
-inline VectorXd central_gradient(const ScalarFunction& f, const VectorXd& x, double h,
-                                 const std::vector<int>& indices) {
-  VectorXd out(static_cast<Eigen::Index>(indices.size()));
-  VectorXd y = x;
-  for (std::size_t r = 0; r < indices.size(); ++r) {
-    const int i = indices[r];
-    y[i] = x[i] + h;
-    const double plus = f(y);
-    y[i] = x[i] - h;
-    const double minus = f(y);
-    y[i] = x[i];
-    out[static_cast<Eigen::Index>(r)] = (plus - minus) / (2.0 * h);
-  }
-  return out;
-}
-
-inline VectorXd central_gradient(const ScalarFunction& f, const VectorXd& x, double h) {
-  return central_gradient(f, x, h, all_indices(static_cast<int>(x.size())));
-}
-
 /// Column r: (g(x + h e_i) − g(x − h e_i)) / 2h with i = indices[r].
 inline MatrixXd central_jacobian(const VectorFunction& g, const VectorXd& x, double h,
                                  const std::vector<int>& indices) {
@@ -119,6 +98,17 @@ inline MatrixXd central_jacobian(const VectorFunction& g, const VectorXd& x, dou
     out.col(static_cast<Eigen::Index>(r)) = (plus - minus) / (2.0 * h);
   }
   return out;
+}
+
+/// Entry r: (f(x + h e_i) − f(x − h e_i)) / 2h with i = indices[r].
+inline VectorXd central_gradient(const ScalarFunction& f, const VectorXd& x, double h,
+                                 const std::vector<int>& indices) {
+  const auto as_vector = [&f](const VectorXd& y) { return VectorXd::Constant(1, f(y)); };
+  return central_jacobian(as_vector, x, h, indices).row(0).transpose();
+}
+
+inline VectorXd central_gradient(const ScalarFunction& f, const VectorXd& x, double h) {
+  return central_gradient(f, x, h, all_indices(static_cast<int>(x.size())));
 }
 
 inline MatrixXd central_jacobian(const VectorFunction& g, const VectorXd& x, double h) {

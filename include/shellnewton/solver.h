@@ -20,8 +20,9 @@ std::string to_string(Backend backend);
 /// The inverse of to_string; throws InputError for an unknown name.
 Backend backend_from_string(const std::string& name);
 
-/// How a solve ended. Unless `kError`, the unknowns hold the best iterate
-/// found (the minimiser when `kConverged`); after `kError` they are unchanged.
+/// How a solve ended. The unknowns hold the best iterate found (the
+/// minimiser when `kConverged`); a solve that fails before its first step
+/// throws instead and leaves them unchanged.
 enum class Status {
   kConverged,         ///< ‖∇E‖ <= the gradient tolerance
   kMaxIterations,     ///< the iteration limit was reached first

@@ -52,14 +52,11 @@ struct PathEnergy::Impl {
   bool is_free_shell(int s) const { return s >= 1 && s < steps; }
 
   // Whether `m` already has the Hessian's pattern (then only its values are
-  // overwritten). The index arrays of the matrix filled last are remembered,
-  // so the full comparison is paid once per matrix, not per evaluation.
-  mutable const int* last_outer = nullptr;
-  mutable const int* last_inner = nullptr;
+  // overwritten). A full comparison: about 1 % of an assembly, and no matrix
+  // of another structure is ever filled by mistake.
   bool has_pattern(const Eigen::SparseMatrix<double>& m) const {
     const auto& p = layout.pattern;
     if (m.rows() != p.rows() || m.cols() != p.cols() || !m.isCompressed() || m.nonZeros() != p.nonZeros()) return false;
-    if (m.outerIndexPtr() == last_outer && m.innerIndexPtr() == last_inner) return true;
     return std::equal(p.outerIndexPtr(), p.outerIndexPtr() + p.cols() + 1, m.outerIndexPtr()) &&
            std::equal(p.innerIndexPtr(), p.innerIndexPtr() + p.nonZeros(), m.innerIndexPtr());
   }
@@ -332,8 +329,6 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
   if (grad) grad->setZero(n);
   if (hess) {
     if (!has_pattern(*hess)) *hess = layout.pattern;
-    last_outer = hess->outerIndexPtr();
-    last_inner = hess->innerIndexPtr();
     hess_values = hess->valuePtr();
     const Eigen::Index nnz = hess->nonZeros();
 #pragma omp parallel for schedule(static) num_threads(threads)

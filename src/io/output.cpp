@@ -254,14 +254,13 @@ void write_solve_output(const std::string& directory, const PathEnergy& energy, 
   pending.rename_all();
 
   // Shells of an earlier, longer path would read as part of this one.
+  std::vector<fs::path> stale;
   std::error_code ec;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
-    if (is_shell_file_name(name) && !names.count(name)) {
-      std::error_code ignored;
-      fs::remove(it->path(), ignored);
-    }
+    if (is_shell_file_name(name) && !names.count(name)) stale.push_back(it->path());
   }
+  for (const fs::path& path : stale) fs::remove(path, ec);
 }
 
 }  // namespace shellnewton

@@ -1,0 +1,26 @@
+#pragma once
+// Command-line options of the benchmarks: "--name value" pairs over defaults.
+
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <string>
+
+namespace shellnewton::bench {
+
+/// Returns `defaults` with the values given on the command line; exits with
+/// status 1 on an unknown option or a missing value.
+inline std::map<std::string, std::string> parse_options(int argc, char** argv,
+                                                        std::map<std::string, std::string> defaults) {
+  for (int i = 1; i < argc; i += 2) {
+    const std::string flag = argv[i];
+    if (flag.rfind("--", 0) != 0 || !defaults.count(flag.substr(2)) || i + 1 >= argc) {
+      std::fprintf(stderr, "%s: unknown option or missing value: %s\n", argv[0], flag.c_str());
+      std::exit(1);
+    }
+    defaults[flag.substr(2)] = argv[i + 1];
+  }
+  return defaults;
+}
+
+}  // namespace shellnewton::bench
