@@ -87,7 +87,7 @@ target_link_libraries(shellnewton_lib
           shellnewton::cholmod shellnewton::ipopt
           SUNDIALS::kinsol_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsolklu_shared
           SUNDIALS::sunmatrixsparse_shared
-          nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
+          nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus ${CMAKE_DL_LIBS})
 
 # The command-line tool.
 add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp

@@ -21,9 +21,14 @@ shellnewton_test(membrane_test)
 shellnewton_test(bending_test)
 shellnewton_test(deformation_energy_test)
 shellnewton_test(path_energy_test)
+shellnewton_test(newton_test)
+shellnewton_test(table2_test PROPERTIES LABELS slow TIMEOUT 1800)
 shellnewton_test(cli_test)
 add_dependencies(cli_test shellnewton_cli)
 target_link_libraries(cli_test PRIVATE nlohmann_json::nlohmann_json)
+shellnewton_test(solve_cli_test)
+add_dependencies(solve_cli_test shellnewton_cli)
+target_link_libraries(solve_cli_test PRIVATE nlohmann_json::nlohmann_json)
 
 # Builds a tiny consumer against the installed package (find_package(shellnewton)).
 add_test(NAME install_consumer

@@ -4,19 +4,28 @@
 // indefinite, and without fixed vertices it has a 6(K−1)-dimensional
 // near-null space of rigid motions of the interior shells (SPEC §2), whose
 // eigenvalues are O(‖∇E‖) of either sign. Both are handled by one mechanism:
-// H + τI is factorised with the first shift τ >= 0 of the sequence
-// 0, β, 4β, 16β, … (β = 1e-8 · max |diag H|) for which Cholesky succeeds,
-// starting each iteration from a quarter of the previous shift (after
-// Nocedal & Wright, Alg. 3.3; the factor 4 trades a slightly larger shift
-// for fewer failed factorisations). Rigid motions leave E unchanged and ∇E is orthogonal to
-// them, so the shifted step has no rigid component to speak of and the
-// result does not depend on the treatment; as ∇E → 0 the shift returns to 0
-// and the iteration converges quadratically.
+// H + τI is factorised with the first shift of the sequence τ₀, 4τ₀, 16τ₀, …
+// for which Cholesky succeeds (after Nocedal & Wright, Alg. 3.3; the factor
+// 4 trades a slightly larger shift for fewer failed factorisations). The
+// start τ₀ is 0 unless the previous iteration needed a shift τ; then
+// τ₀ = τ · min(1/4, ‖∇E_k‖/‖∇E_{k−1}‖) (0 once below β = 1e-8 · max |diag H|).
+// Near the solution the negative eigenvalues left are those of the rigid
+// modes, O(‖∇E‖), so the shift follows ‖∇E‖ down and the iteration keeps
+// converging quadratically (as Levenberg–Marquardt with a shift ∝ ‖∇E‖).
+// Rigid motions leave E unchanged and ∇E is orthogonal to them, so the
+// shifted step has no rigid component to speak of and the result does not
+// depend on the treatment.
 //
 // Line search: backtracking with the Armijo condition (c1 = 1e-4) and
 // safeguarded quadratic interpolation; a trial point with E = +∞ (a collapsed
 // triangle) is rejected by halving the step, so no accepted iterate leaves
-// the domain.
+// the domain. Close to the minimiser E stops resolving the decrease of a
+// step (it is O(‖∇E‖²), below the round-off of E) long before ‖∇E‖ reaches
+// its own floor; there a step whose energy change is within round-off is
+// judged by ‖∇E‖ instead, and accepted if it decreases it. When neither E
+// nor ‖∇E‖ can be decreased, the solve reports line_search_failed.
+
+#include <dlfcn.h>
 
 #include <algorithm>
 #include <cmath>
@@ -31,6 +40,7 @@ namespace {
 
 constexpr double kArmijo = 1e-4;
 constexpr int kMaxBacktracks = 60;
+constexpr double kEnergyRoundOff = 1e-14;  // relative change of E below its round-off
 constexpr int kMaxShiftIncreases = 40;
 
 std::string format(double value) {
@@ -41,7 +51,16 @@ std::string format(double value) {
 
 }  // namespace
 
+// CHOLMOD's supernodal factorisation runs in OpenBLAS, whose own thread pool
+// does not follow OpenMP: give it the solver's thread count.
+static void set_blas_threads(int threads) {
+  using SetThreads = void (*)(int);
+  if (threads <= 0) return;
+  if (const auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(threads);
+}
+
 void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x) {
+  set_blas_threads(options.threads);
   Eigen::VectorXd grad;
   double energy = monitor.gradient(x, grad);
   if (!std::isfinite(energy)) throw InputError("the start path has a collapsed triangle (E = +inf)");
@@ -52,7 +71,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   Eigen::SparseMatrix<double> hessian;
   SparseCholesky cholesky;
   bool analysed = false;
-  double shift = 0.0;
+  double shift = 0.0, shift_decrease = 0.25;
   for (int iteration = 1;; ++iteration) {
     if (gradient_norm <= monitor.tolerance())
       return monitor.finish(Status::kConverged, "gradient norm " + format(gradient_norm) + " <= tolerance " +
@@ -70,7 +89,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     monitor.linear_algebra([&] {
       if (!analysed) cholesky.analyze(hessian);
       analysed = true;
-      shift = shift / 4 < beta ? 0.0 : shift / 4;
+      shift = shift * shift_decrease < beta ? 0.0 : shift * shift_decrease;
       for (int attempt = 0; attempt < kMaxShiftIncreases && !factorized; ++attempt) {
         factorized = cholesky.factorize(hessian, shift);
         monitor.count_factorization();
@@ -89,14 +108,24 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
                             gradient_norm);
 
     // Backtracking: accept the first t with E(x + t d) <= E(x) + c1 t ∇E·d.
-    double step = 1.0, trial_energy = 0.0;
+    double step = 1.0;
     bool accepted = false;
-    for (int backtrack = 0; backtrack < kMaxBacktracks; ++backtrack) {
-      trial_energy = monitor.energy(x + step * direction);
-      if (std::isfinite(trial_energy) && trial_energy <= energy + kArmijo * step * slope) {
+    Eigen::VectorXd trial, trial_grad;
+    double trial_energy = 0.0, trial_gradient_norm = -1.0;  // < 0: not evaluated
+    for (int backtrack = 0; backtrack < kMaxBacktracks && !accepted; ++backtrack) {
+      trial = x + step * direction;
+      trial_energy = monitor.energy(trial);
+      trial_gradient_norm = -1.0;
+      if (std::isfinite(trial_energy) && trial_energy < energy && trial_energy <= energy + kArmijo * step * slope) {
         accepted = true;
-        break;
+      } else if (std::abs(trial_energy - energy) <= kEnergyRoundOff * std::abs(energy)) {
+        trial_energy = monitor.gradient(trial, trial_grad);
+        trial_gradient_norm = trial_grad.norm();
+        // Near the minimiser a Newton step reduces ‖∇E‖ quadratically: ask for
+        // a clear decrease, which round-off noise at the floor does not give.
+        accepted = trial_gradient_norm < 0.5 * gradient_norm;
       }
+      if (accepted) break;
       // Minimiser of the quadratic through E(x), its slope and E(x + t d), kept in [0.1 t, 0.5 t].
       const double curvature = trial_energy - energy - slope * step;
       const double interpolated =
@@ -105,11 +134,18 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     }
     if (!accepted)
       return monitor.finish(Status::kLineSearchFailed,
-                            "no decrease of E along the Newton direction (gradient norm " + format(gradient_norm) +
-                                ": at the round-off floor, or above the tolerance " + format(monitor.tolerance()) + ")",
+                            "no step along the Newton direction decreases E or the gradient norm " +
+                                format(gradient_norm) + " (the round-off floor; the tolerance is " +
+                                format(monitor.tolerance()) + ")",
                             energy, gradient_norm);
-    x += step * direction;
-    energy = monitor.gradient(x, grad);
+    x = trial;
+    if (trial_gradient_norm >= 0) {
+      grad = trial_grad;
+      energy = trial_energy;
+    } else {
+      energy = monitor.gradient(x, grad);
+    }
+    shift_decrease = std::min(0.25, grad.norm() / gradient_norm);
     gradient_norm = grad.norm();
     if (!monitor.record(iteration, energy, gradient_norm, step, shift))
       return monitor.finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration), energy,

@@ -1,0 +1,123 @@
+// The paper's Table 2 (Heeren, Rumpf, Wardetzky, Wirth 2012): path energies
+// of discrete geodesics between concentric spheres of radius 2 and 1 for
+// K + 1 = 2, 3, 5, 9 shells, in both directions, computed with the Newton
+// backend. Labelled "slow": about 3 minutes on 2 cores, 70 s for each
+// direction of K + 1 = 9, nearly all of it in two factorisations.
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ostream>
+#include <shellnewton/energy.h>
+#include <shellnewton/mesh.h>
+#include <shellnewton/path_energy.h>
+#include <shellnewton/solver.h>
+#include <string>
+#include <vector>
+
+#include "test_support.h"
+
+namespace shellnewton {
+
+void PrintTo(Status status, std::ostream* os) { *os << to_string(status); }
+
+namespace {
+
+using test_support::VectorXd;
+
+// λ = μ = 1, η = 1e-4, no fixed vertices (the paper's setting).
+const Material kMaterial{1.0, 1.0, 1e-4};
+constexpr double kRelativeTolerance = 5e-4;  // 0.05 % of the paper's value
+
+// The paper's four decimals are 1e-6 of these values. Ours are 1e-4 above
+// them, already for K = 1 where no solver is involved, as if the paper's
+// sphere had 1e-4 less area: W of a uniformly scaled sphere is its area
+// times a density (the membrane part, analytic here, is 99.99 % of W).
+struct Table2Row {
+  int shells;         // K + 1
+  double shrinking;   // r = 2 → r = 1
+  double growing;     // r = 1 → r = 2
+};
+constexpr Table2Row kTable2[] = {
+    {2, 55.0227, 58.6711}, {3, 51.5990, 52.0550}, {5, 50.6144, 50.6688}, {9, 50.3408, 50.3480}};
+
+struct Table2Case {
+  Table2Row row;
+  bool shrinking = true;
+};
+
+void PrintTo(const Table2Case& c, std::ostream* os) {
+  *os << "K+1=" << c.row.shells << (c.shrinking ? " r=2->1" : " r=1->2");
+}
+
+// The unit icosphere (10 242 vertices) and its topology, loaded once.
+struct UnitSphere {
+  Mesh mesh;
+  Topology topology;
+};
+const UnitSphere& unit_sphere() {
+  static const UnitSphere sphere = [] {
+    UnitSphere s{test_support::load_mesh("sphere/sphere_PLY_0.ply"), {}};
+    s.topology = build_topology(s.mesh.faces, static_cast<int>(s.mesh.vertices.rows()), "sphere_PLY_0.ply");
+    return s;
+  }();
+  return sphere;
+}
+
+class Table2 : public ::testing::TestWithParam<Table2Case> {};
+
+// The paper stops at ‖∇E‖² < 1e-8·K·n, which the linear interpolation
+// already meets for K >= 4 (‖∇E₀‖ ~ 1e-3 to 9e-3 against 2e-2 to 3e-2).
+// Tighter here: 1e-3 of ‖∇E₀‖. One Newton step gets there in every case
+// (to 1.7e-4 to 5.2e-4 of ‖∇E₀‖); a second one (to ‖∇E‖ < 1e-9) changed E
+// by at most 4e-11 relative.
+TEST_P(Table2, PathEnergyMatchesThePaper) {
+  const Table2Case& c = GetParam();
+  const UnitSphere& sphere = unit_sphere();
+  const double r_start = c.shrinking ? 2.0 : 1.0, r_end = c.shrinking ? 1.0 : 2.0;
+  const int steps = c.row.shells - 1;
+  PathEnergy e(sphere.topology, r_start * sphere.mesh.vertices, r_end * sphere.mesh.vertices, steps, kMaterial);
+  e.set_threads(2);
+  VectorXd x = e.linear_interpolation();
+
+  SolverOptions o;
+  o.threads = 2;
+  o.max_iterations = 20;
+  VectorXd g;
+  e.gradient(x, g);
+  o.gradient_tolerance = 1e-3 * g.norm();
+  const auto start = std::chrono::steady_clock::now();
+  const SolverSummary s = solve(e, o, x);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  const double expected = c.shrinking ? c.row.shrinking : c.row.growing;
+  const double error = (s.path_energy - expected) / expected;
+  std::printf("K+1 = %d, r = %g -> %g: E = %.10f (paper %.4f, relative error %+.2e); %s after %d iterations, "
+              "|g| %.3e -> %.3e (paper's threshold %.3e), %ld factorisations, %.1f s (assembly %.1f, "
+              "factorisation %.1f, line search %.1f)\n",
+              c.row.shells, r_start, r_end, s.path_energy, expected, error, to_string(s.status).c_str(), s.iterations,
+              s.initial_gradient_norm, s.gradient_norm, paper_gradient_tolerance(e), s.factorizations, seconds,
+              s.timings.assembly, s.timings.factorization, s.timings.line_search);
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  EXPECT_TRUE(s.paper_criterion_met);
+  EXPECT_NEAR(s.path_energy, expected, kRelativeTolerance * expected);
+  EXPECT_NEAR(s.path_energy, e.energy(x), 1e-12 * s.path_energy);
+}
+
+std::vector<Table2Case> table2_cases() {
+  std::vector<Table2Case> cases;
+  for (const Table2Row& row : kTable2)
+    for (bool shrinking : {true, false}) cases.push_back({row, shrinking});
+  return cases;
+}
+
+INSTANTIATE_TEST_SUITE_P(Paper, Table2, ::testing::ValuesIn(table2_cases()),
+                         [](const ::testing::TestParamInfo<Table2Case>& param) {
+                           return "K" + std::to_string(param.param.row.shells - 1) +
+                                  (param.param.shrinking ? "_shrinking" : "_growing");
+                         });
+
+}  // namespace
+}  // namespace shellnewton
