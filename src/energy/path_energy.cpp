@@ -82,7 +82,7 @@ struct PathEnergy::Impl {
   template <class Element, class Curvature>
   void for_each_element(const Element& element, const Curvature& curvature) const;
   template <int Sides, class Block>
-  void scatter_blocks(int f, int first_shell, double factor, double* hess, const Block& block) const;
+  void scatter_blocks(int f, int first_shell, double* hess, const Block& block) const;
   void scatter_gradient(const Vec<36>& local, int f, int first_shell, Eigen::VectorXd& grad) const;
 };
 
@@ -184,7 +184,7 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
     }
   // The Gram entries are quadratic: their curvature weighted by ∂E/∂ḡ, ∂E/∂g.
   const Mat3 curvature_u = kernels::Gram::vertex_weights(w_u), curvature_d = kernels::Gram::vertex_weights(w_g);
-  scatter_blocks<2>(f, k - 1, 1.0, hess, [&](int sa, int a, int sb, int b) -> Mat3 {
+  scatter_blocks<2>(f, k - 1, hess, [&](int sa, int a, int sb, int b) -> Mat3 {
     const VertexFactors& y = v[sb][b];
     Mat3 block = v[sa][a].D.transpose() * y.Yd;
     if (a < 3) {
@@ -207,8 +207,9 @@ void PathEnergy::Impl::curvature_hessian(int s, int f, double* hess) const {
   const Vec3 weight = alpha[(s - 1) * m + f] - alpha[s * m + f];
   const Mat<18, 18> H = kernels::second_fundamental_form_hessian_upper(
       detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask, weight);
-  scatter_blocks<1>(f, s, steps * material.eta, hess, [&](int, int a, int, int b) -> Mat3 {
-    return a <= b ? Mat3(H.block<3, 3>(3 * a, 3 * b)) : Mat3(H.block<3, 3>(3 * b, 3 * a).transpose());
+  const double factor = steps * material.eta;
+  scatter_blocks<1>(f, s, hess, [&](int, int a, int, int b) -> Mat3 {
+    return factor * (a <= b ? Mat3(H.block<3, 3>(3 * a, 3 * b)) : Mat3(H.block<3, 3>(3 * b, 3 * a).transpose()));
   });
 }
 
@@ -258,11 +259,11 @@ void PathEnergy::Impl::for_each_element(const Element& element, const Curvature&
   }
 }
 
-// Adds factor · block(side_a, slot_a, side_b, slot_b) for every pair of stencil
+// Adds block(side_a, slot_a, side_b, slot_b) for every pair of stencil
 // vertices of face f over shells first_shell .. first_shell + Sides − 1 that
 // lands in the upper triangle; block() is evaluated only for those pairs.
 template <int Sides, class Block>
-void PathEnergy::Impl::scatter_blocks(int f, int first_shell, double factor, double* hess, const Block& block) const {
+void PathEnergy::Impl::scatter_blocks(int f, int first_shell, double* hess, const Block& block) const {
   const auto& st = stencils[f];
   const int slots = layout.stencil_slots;
   const int* outer = layout.pattern.outerIndexPtr();
@@ -286,7 +287,7 @@ void PathEnergy::Impl::scatter_blocks(int f, int first_shell, double factor, dou
           const int a = free[i];
           if (a < 0 || (si == sj && a > b)) continue;
           const int offset = (si == sj ? previous : 0) + 3 * layout.rank[f][6 * i + j];
-          const Mat3 values = factor * block(si, i, sj, j);
+          const Mat3 values = block(si, i, sj, j);
           if (si == sj && a == b) {  // the vertex's own block: its upper triangle only
             for (int c = 0; c < 3; ++c)
               for (int r = 0; r <= c; ++r) column[c][offset + r] += values(r, c);
