@@ -19,6 +19,8 @@
 #include <string>
 #include <vector>
 
+#include "cli_support.h"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -40,30 +42,9 @@ const std::string plate = data_dir + "/plate/plate121.ply";
   return ::testing::AssertionFailure() << std::setprecision(17) << actual << " differs from " << expected;
 }
 
-struct Result {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
-
-std::string shell_quote(const std::string& word) {
-  std::string quoted = "'";
-  for (char c : word) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return quoted + "'";
-}
-
-std::string read_file(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
-void write_file(const fs::path& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-  ASSERT_TRUE(out.good()) << path;
-}
+using shellnewton::test_support::read_file;
+using shellnewton::test_support::Result;
+using shellnewton::test_support::write_file;
 
 /// The square4 meshes as OFF text, with `center` as the position of vertex 0.
 std::string square_off(const std::string& center) {
@@ -72,32 +53,11 @@ std::string square_off(const std::string& center) {
          "3 0 1 2\n3 0 2 3\n3 0 3 4\n3 0 4 1\n";
 }
 
-class CliTest : public ::testing::Test {
+class CliTest : public shellnewton::test_support::CliFixture {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    // Unique per test and process: CTest runs the cases in parallel.
-    dir_ = fs::temp_directory_path() /
-           ("shellnewton_cli_test_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
 
   std::string temp(const std::string& name) const { return (dir_ / name).string(); }
 
-  Result run(const std::vector<std::string>& args) const {
-    std::string command = shell_quote(SHELLNEWTON_CLI);
-    for (const auto& arg : args) command += " " + shell_quote(arg);
-    const fs::path out = dir_ / "stdout", err = dir_ / "stderr";
-    command += " >" + shell_quote(out.string()) + " 2>" + shell_quote(err.string()) + " </dev/null";
-    const int raw = std::system(command.c_str());
-    Result result;
-    result.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-    result.out = read_file(out);
-    result.err = read_file(err);
-    return result;
-  }
 
   json run_json(const std::vector<std::string>& args) const {
     std::vector<std::string> with_json = args;
@@ -133,7 +93,6 @@ class CliTest : public ::testing::Test {
     EXPECT_NE(result.err.find(mention), std::string::npos) << "'" << mention << "' not in: " << result.err;
   }
 
-  fs::path dir_;
 };
 
 /// W[a, b] straight from the library, to check that the CLI passes everything on.

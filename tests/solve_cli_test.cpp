@@ -21,6 +21,8 @@
 #include <string>
 #include <vector>
 
+#include "cli_support.h"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -35,30 +37,9 @@ const std::string plate_rolled = data_dir + "/plate/plate121_rolledA.ply";
 const std::string big_plate = data_dir + "/plate/plate4SD.ply";
 const std::string big_plate_rolled = data_dir + "/plate/plate4SD_rolledA.ply";
 
-struct Result {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
-
-std::string shell_quote(const std::string& word) {
-  std::string quoted = "'";
-  for (char c : word) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return quoted + "'";
-}
-
-std::string read_file(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
-void write_file(const fs::path& path, const std::string& text) {
-  std::ofstream out(path, std::ios::binary);
-  out << text;
-  ASSERT_TRUE(out.good()) << path;
-}
+using shellnewton::test_support::read_file;
+using shellnewton::test_support::Result;
+using shellnewton::test_support::write_file;
 
 bool close_relative(double a, double b, double tolerance) {
   return std::abs(a - b) <= tolerance * std::max(std::abs(a), std::abs(b));
@@ -131,32 +112,11 @@ std::string shell_name(int k) {
   return name;
 }
 
-class SolveCliTest : public ::testing::Test {
+class SolveCliTest : public shellnewton::test_support::CliFixture {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    // Unique per test and process: CTest runs the cases in parallel.
-    dir_ = fs::temp_directory_path() /
-           ("shellnewton_solve_cli_test_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
 
   fs::path temp(const std::string& name) const { return dir_ / name; }
 
-  Result run(const std::vector<std::string>& args) const {
-    std::string command = shell_quote(SHELLNEWTON_CLI);
-    for (const auto& arg : args) command += " " + shell_quote(arg);
-    const fs::path out = dir_ / "stdout", err = dir_ / "stderr";
-    command += " >" + shell_quote(out.string()) + " 2>" + shell_quote(err.string()) + " </dev/null";
-    const int raw = std::system(command.c_str());
-    Result result;
-    result.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
-    result.out = read_file(out);
-    result.err = read_file(err);
-    return result;
-  }
 
   /// A solve from `start` to `end` in `steps` steps into `out`, plus `extra`.
   Result solve(const std::string& start, const std::string& end, int steps, const fs::path& out,
@@ -192,7 +152,6 @@ class SolveCliTest : public ::testing::Test {
     return temp(name);
   }
 
-  fs::path dir_;
 };
 
 /// Every file in `dir` with its contents.
