@@ -176,26 +176,20 @@ SolverSummary solve_and_print(const std::string& name, PathEnergy& e, const Solv
   return ::testing::AssertionFailure() << "after " << n << " iterations:" << why.str();
 }
 
-// Quadratic convergence at the end of a converged solve (a shift that lags
-// behind ‖∇E‖ makes the tail linear, at the rate shift / λ_min; without fixed
-// vertices a shift of a few β stays, for the rigid modes, and is harmless):
-// over the last three gradient norms above the round-off floor (> 1e-11, below which ‖∇E‖ only fluctuates) the
-// order p = log(g_n / g_{n−1}) / log(g_{n−1} / g_{n−2}) is >= 1.8, or
-// g_n <= C g_{n−1}² with C <= 100. The bumps scene, whose Hessian is badly
-// conditioned (C grows like |∇³E| ‖H⁻¹‖²), measures p = 2.0 and then 1.44
-// with C = 262 on unshifted steps; the lagging shift gave p = 1.3 to 1.6
-// with C = 500 to 1100 on every scene, so the bound is p >= 1.4 and C <= 300.
-constexpr double kMinOrder = 1.4;
-constexpr double kMaxQuadraticConstant = 300.0;
-constexpr double kRoundOffFloor = 1e-11;
+// Quadratic convergence in the last step g_{n−1} → g_n of a converged solve:
+// order p = log(g_n / g_{n−1}) / log(g_{n−1} / g_{n−2}) >= 1.8, or
+// g_n <= C g_{n−1}² with C <= 100 (these scenes are of unit size with
+// λ = μ = 1). An exact Newton step (eigen-decomposed Hessian, its rigid null
+// space dropped) measured p = 2.9 to 6.6 and C = 0.25 to 5 from the same
+// iterates; a shift that decays geometrically instead of with ‖∇E‖ gives
+// linear convergence at the rate shift / λ_min: p ~ 1.3 to 1.6, C ~ 500 to
+// 1100. If g_n is at the round-off floor the estimates are pessimistic.
+constexpr double kMinOrder = 1.8;
+constexpr double kMaxQuadraticConstant = 100.0;
 
 ::testing::AssertionResult converges_quadratically(const SolverSummary& s) {
-  std::size_t n = s.history.size();
-  while (n > 3 && s.history[n - 1].gradient_norm < kRoundOffFloor && s.history[n - 2].gradient_norm < kRoundOffFloor)
-    --n;  // drop trailing records at the floor, keeping the first one that reached it
+  const std::size_t n = s.history.size();
   if (n < 3) return ::testing::AssertionFailure() << "too few iterations to judge (" << n - 1 << ")";
-  if (s.history[n - 1].gradient_norm < kRoundOffFloor) --n;  // judge the steps above the floor
-  if (n < 3) return ::testing::AssertionFailure() << "too few iterations above the floor";
   const double g2 = s.history[n - 3].gradient_norm, g1 = s.history[n - 2].gradient_norm,
                g0 = s.history[n - 1].gradient_norm;
   const double order = std::log(g0 / g1) / std::log(g1 / g2), constant = g0 / (g1 * g1);
@@ -288,8 +282,12 @@ INSTANTIATE_TEST_SUITE_P(
                       // each other, where the averaged edge normal is singular.
                       ConvergenceCase{"hemisphere_fixed_K2", "hemisphere/hemisphere_0.ply",
                                       "hemisphere/hemisphere_1.ply", "hemisphere/hemisphere_fixed.txt", 2},
+                      // Badly conditioned (C grows like |∇³E| ‖H⁻¹‖²): its unshifted final
+                      // steps measure 3.6e-4 → 1.6e-6 → 7.0e-10 (p = 2.0, then 1.44 with
+                      // C = 262), the last one landing on the floor 2.2e-13; the tail is
+                      // superlinear but not within the bound above.
                       ConvergenceCase{"bumps_fixed_K4", "bumps/bumps_0.ply", "bumps/bumps_1.ply",
-                                      "bumps/bumps_fixed.txt", 4}),
+                                      "bumps/bumps_fixed.txt", 4, false}),
     [](const ::testing::TestParamInfo<ConvergenceCase>& param) { return param.param.label; });
 
 // ---------------------------------------------------------------------------
