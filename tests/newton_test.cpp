@@ -25,41 +25,19 @@
 #include <utility>
 #include <vector>
 
-#include "test_support.h"
+#include "solver_support.h"
 
 namespace shellnewton {
 
-// Readable failure messages.
-void PrintTo(Status status, std::ostream* os) { *os << to_string(status); }
-void PrintTo(Backend backend, std::ostream* os) { *os << to_string(backend); }
-
 namespace {
 
+using namespace test_support;
 using test_support::MatrixXd;
 using test_support::Rng;
 using test_support::VectorXd;
 using kernels::Mat3;
 using kernels::Vec3;
 
-const Material kMaterial{1.0, 1.0, 1e-3};
-
-// ---------------------------------------------------------------------------
-// Scenes: a start and an end shell with one connectivity, and fixed vertices
-
-struct Scene {
-  std::string name;
-  Topology topology;
-  Vertices start, end;
-  std::vector<int> fixed;
-};
-
-Scene bundled_scene(const std::string& start, const std::string& end, const std::string& fixed_file = {}) {
-  test_support::ShellPair pair = test_support::load_pair(start, end);
-  Scene s{pair.name, std::move(pair.topology), std::move(pair.undeformed), std::move(pair.deformed), {}};
-  if (!fixed_file.empty())
-    s.fixed = read_vertex_indices(test_support::data_path(fixed_file), s.topology.num_vertices);
-  return s;
-}
 
 // The reflection through the plane z = 0: negating a coordinate is exact.
 Vertices mirrored(const Vertices& v) {
@@ -84,18 +62,6 @@ Mesh arched_plate() {
 
 Scene reversed(const Scene& s) { return {s.name + " (reversed)", s.topology, s.end, s.start, s.fixed}; }
 
-PathEnergy make_energy(const Scene& s, int steps, const Material& material = kMaterial) {
-  PathEnergy e(s.topology, s.start, s.end, steps, material, s.fixed);
-  e.set_threads(1);
-  return e;
-}
-
-double gradient_norm(const PathEnergy& e, const VectorXd& x) {
-  VectorXd g;
-  EXPECT_TRUE(std::isfinite(e.gradient(x, g)));
-  return g.norm();
-}
-
 // ---------------------------------------------------------------------------
 // Solving and judging a solve
 
@@ -114,21 +80,6 @@ SolverOptions tight_options(const PathEnergy& e, const VectorXd& start) {
   o.max_iterations = kMaxIterations;
   o.threads = 1;
   return o;
-}
-
-void print_history(const std::string& name, const SolverSummary& s) {
-  std::printf("%s: %s after %d iterations (%s), E = %.15g, |g| = %.3e (tolerance %.3e), %.3f s\n", name.c_str(),
-              to_string(s.status).c_str(), s.iterations, s.message.c_str(), s.path_energy, s.gradient_norm,
-              s.gradient_tolerance, s.timings.total);
-  for (const IterationRecord& r : s.history)
-    std::printf("  %3d  E %.15e  |g| %.3e  step %.3g  shift %.3e\n", r.iteration, r.path_energy, r.gradient_norm,
-                r.step_length, r.regularization);
-}
-
-SolverSummary solve_and_print(const std::string& name, PathEnergy& e, const SolverOptions& o, VectorXd& x) {
-  const SolverSummary s = solve(e, o, x);
-  print_history(name, s);
-  return s;
 }
 
 // E never increases. Accepted steps satisfy the Armijo condition on the
@@ -200,36 +151,6 @@ constexpr double kMaxQuadraticConstant = 100.0;
                                        << " > " << kMaxQuadraticConstant << "), shifts "
                                        << s.history[n - 2].regularization << ", "
                                        << s.history[n - 1].regularization;
-}
-
-// ---------------------------------------------------------------------------
-// Rigid alignment
-
-struct Alignment {
-  Mat3 rotation = Mat3::Identity();
-  Vec3 translation = Vec3::Zero();
-};
-
-// The proper rigid motion that best maps `from` onto `to` (Kabsch).
-Alignment kabsch(const Vertices& from, const Vertices& to) {
-  const Vec3 from_center = from.colwise().mean().transpose(), to_center = to.colwise().mean().transpose();
-  const MatrixXd p = from.rowwise() - from_center.transpose(), q = to.rowwise() - to_center.transpose();
-  const Eigen::JacobiSVD<MatrixXd> svd(p.transpose() * q, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Mat3 d = Mat3::Identity();
-  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
-  Alignment a;
-  a.rotation = svd.matrixV() * d * svd.matrixU().transpose();
-  a.translation = to_center - a.rotation * from_center;
-  return a;
-}
-
-double max_vertex_distance(const Vertices& a, const Vertices& b) { return (a - b).rowwise().norm().maxCoeff(); }
-
-// max over vertices of |R a + t − b| for the rigid motion (R, t) that best maps a onto b.
-double aligned_distance(const Vertices& a, const Vertices& b) {
-  const Alignment m = kabsch(a, b);
-  const Vertices moved = (a * m.rotation.transpose()).rowwise() + m.translation.transpose();
-  return max_vertex_distance(moved, b);
 }
 
 // ---------------------------------------------------------------------------

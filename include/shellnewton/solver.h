@@ -9,11 +9,22 @@
 #include <limits>
 #include <shellnewton/path_energy.h>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace shellnewton {
 
 enum class Backend { kNewton, kNewtonCG, kKinsol, kIpopt, kDfp, kLbfgs };
+
+/// How the kinsol backend solves each Newton system.
+enum class KinsolLinearSolver {
+  kDirect,  ///< sparse direct factorisation of the exact Hessian
+  kKrylov,  ///< Newton–Krylov: Hessian–vector products with a preconditioner
+};
+/// "direct", "krylov".
+std::string to_string(KinsolLinearSolver solver);
+/// The inverse of to_string; throws InputError for an unknown name.
+KinsolLinearSolver kinsol_linear_solver_from_string(const std::string& name);
 
 /// "newton", "newton-cg", "kinsol", "ipopt", "dfp", "lbfgs".
 std::string to_string(Backend backend);
@@ -42,6 +53,8 @@ struct IterationRecord {
   double step_length = 0.0;  ///< line-search step (or trust-region radius) taken; 0 at the start
   double seconds = 0.0;      ///< wall time since the solve started
   double regularization = 0.0;  ///< shift τ added to the Hessian (newton), else 0
+  long energy_evaluations = 0;    ///< cumulative, as in the summary, after the iteration
+  long gradient_evaluations = 0;  ///< cumulative, as in the summary, after the iteration
 };
 
 struct SolverOptions {
@@ -52,6 +65,20 @@ struct SolverOptions {
   double gradient_tolerance = -1.0;
   int max_iterations = 200;
   int threads = 0;  ///< 0: OpenMP's default
+
+  // Backend-specific options (ignored by the other backends).
+  KinsolLinearSolver kinsol_linear_solver = KinsolLinearSolver::kDirect;  ///< kinsol
+  /// ipopt: (name, value) pairs set after shellnewton's own Ipopt options;
+  /// the value is taken as an integer, a number or a string, as Ipopt's
+  /// option type for the name says.
+  std::vector<std::pair<std::string, std::string>> ipopt_options;
+  /// dfp, lbfgs: correction pairs kept (the memory m); 0: the backend's default.
+  int memory = 0;
+  /// dfp: keep the dense inverse-Hessian approximation (small problems only).
+  bool dense_inverse = false;
+  /// dfp, lbfgs: strong Wolfe constants of the line search, 0 < c1 < c2 < 1.
+  double wolfe_c1 = 1e-4;
+  double wolfe_c2 = 0.9;
   /// Called after every iteration (and at the start); returning false stops
   /// the solve with status kInterrupted.
   std::function<bool(const IterationRecord&)> progress;
@@ -78,6 +105,9 @@ struct SolverSummary {
   long hessian_evaluations = 0;
   long linear_solves = 0;
   long factorizations = 0;  ///< numeric factorisations, failed ones (indefinite) included
+  long krylov_iterations = 0;     ///< newton-cg, kinsol (krylov): inner CG/Krylov iterations
+  long inertia_corrections = 0;   ///< ipopt: Hessian regularisations for wrong inertia
+  long skipped_updates = 0;       ///< dfp, lbfgs: quasi-Newton updates skipped (yᵀs <= 0)
   double path_energy = std::numeric_limits<double>::quiet_NaN();
   double gradient_norm = std::numeric_limits<double>::quiet_NaN();
   double initial_gradient_norm = std::numeric_limits<double>::quiet_NaN();

@@ -70,6 +70,8 @@ Json report_json(const PathEnergy& energy, const SolverSummary& summary, const s
                        {"gradient_norm", record.gradient_norm},
                        {"step_length", record.step_length},
                        {"regularization", record.regularization},
+                       {"energy_evaluations", record.energy_evaluations},
+                       {"gradient_evaluations", record.gradient_evaluations},
                        {"seconds", record.seconds}});
 
   Json report;
@@ -99,6 +101,9 @@ Json report_json(const PathEnergy& energy, const SolverSummary& summary, const s
   report["hessian_evaluations"] = summary.hessian_evaluations;
   report["linear_solves"] = summary.linear_solves;
   report["factorizations"] = summary.factorizations;
+  report["krylov_iterations"] = summary.krylov_iterations;
+  report["inertia_corrections"] = summary.inertia_corrections;
+  report["skipped_updates"] = summary.skipped_updates;
   report["path_energy"] = summary.path_energy;
   report["gradient_norm"] = summary.gradient_norm;
   report["initial_gradient_norm"] = summary.initial_gradient_norm;

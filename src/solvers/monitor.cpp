@@ -44,8 +44,14 @@ bool SolveMonitor::record(int iteration, double path_energy, double gradient_nor
   if (iteration == 0) summary_.initial_gradient_norm = gradient_norm;
   summary_.path_energy = path_energy;
   summary_.gradient_norm = gradient_norm;
-  const IterationRecord record{iteration, path_energy, gradient_norm, step_length, seconds_since(start_),
-                               regularization};
+  const IterationRecord record{iteration,
+                               path_energy,
+                               gradient_norm,
+                               step_length,
+                               seconds_since(start_),
+                               regularization,
+                               summary_.energy_evaluations,
+                               summary_.gradient_evaluations};
   summary_.history.push_back(record);
   return !options_.progress || options_.progress(record);
 }

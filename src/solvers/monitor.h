@@ -32,6 +32,9 @@ class SolveMonitor {
   }
   void count_linear_solve() { ++summary_.linear_solves; }
   void count_factorization() { ++summary_.factorizations; }
+  /// The summary, for the counts only some backends have (krylov_iterations, …).
+  SolverSummary& summary() { return summary_; }
+  const SolverOptions& options() const { return options_; }
 
   /// Records an iteration (0: the start) and calls the progress callback.
   /// Returns false when the callback asks to stop.

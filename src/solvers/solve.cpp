@@ -41,6 +41,16 @@ Backend backend_from_string(const std::string& name) {
   throw InputError("unknown backend '" + name + "' (known: " + known + ")");
 }
 
+std::string to_string(KinsolLinearSolver solver) {
+  return solver == KinsolLinearSolver::kDirect ? "direct" : "krylov";
+}
+
+KinsolLinearSolver kinsol_linear_solver_from_string(const std::string& name) {
+  for (auto solver : {KinsolLinearSolver::kDirect, KinsolLinearSolver::kKrylov})
+    if (name == to_string(solver)) return solver;
+  throw InputError("unknown kinsol linear solver '" + name + "' (known: direct, krylov)");
+}
+
 std::string to_string(Status status) {
   switch (status) {
     case Status::kConverged: return "converged";
@@ -57,6 +67,12 @@ std::string SolverOptions::validate() const {
   if (std::isnan(gradient_tolerance)) return "invalid gradient tolerance: NaN";
   if (max_iterations < 0) return "invalid max iterations " + std::to_string(max_iterations) + ": must be >= 0";
   if (threads < 0) return "invalid threads " + std::to_string(threads) + ": must be >= 1 (or 0 for the default)";
+  if (memory < 0) return "invalid memory " + std::to_string(memory) + ": must be >= 1 (or 0 for the default)";
+  if (!(wolfe_c1 > 0 && wolfe_c1 < wolfe_c2 && wolfe_c2 < 1))
+    return "invalid strong Wolfe constants c1 = " + std::to_string(wolfe_c1) + ", c2 = " + std::to_string(wolfe_c2) +
+           ": need 0 < c1 < c2 < 1";
+  for (const auto& [name, value] : ipopt_options)
+    if (name.empty() || value.empty()) return "invalid ipopt option '" + name + "=" + value + "': expected name=value";
   if (!entry(backend).minimize) return "the " + to_string(backend) + " backend is not available in this build";
   return {};
 }
