@@ -35,6 +35,12 @@ std::string value_text(const Setting& setting, bool in_scene) {
           return in_scene || value->empty()
                      ? nlohmann::json(*value).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)
                      : *value;
+        else if constexpr (std::is_same_v<T, std::vector<std::string>>) {
+          if (in_scene) return nlohmann::json(*value).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+          std::string joined;
+          for (const std::string& v : *value) joined += (joined.empty() ? "" : " ") + v;
+          return joined;
+        }
         else if constexpr (std::is_same_v<T, bool>)
           return *value ? "true" : "false";
         else if constexpr (std::is_same_v<T, double>)
@@ -66,6 +72,19 @@ std::optional<std::string> convert(const toml::node& node, const std::string*, s
   expected = "a string";
   if (const auto* value = node.as_string()) return value->get();
   return std::nullopt;
+}
+std::optional<std::vector<std::string>> convert(const toml::node& node, const std::vector<std::string>*,
+                                                std::string& expected) {
+  expected = "an array of strings";
+  const auto* array = node.as_array();
+  if (!array) return std::nullopt;
+  std::vector<std::string> values;
+  for (const toml::node& element : *array) {
+    const auto* value = element.as_string();
+    if (!value) return std::nullopt;
+    values.push_back(value->get());
+  }
+  return values;
 }
 std::optional<bool> convert(const toml::node& node, const bool*, std::string& expected) {
   expected = "a boolean (true or false)";
@@ -122,6 +141,12 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
       {"quiet", &s.quiet, "no progress and no summary on stderr (errors are still reported)"},
       {"start-scale", &s.start_scale, "uniform scaling of the start shell about the origin, > 0"},
       {"end-scale", &s.end_scale, "uniform scaling of the end shell about the origin, > 0"},
+      {"kinsol-linear-solver", &s.kinsol_linear_solver,
+       "kinsol: direct (sparse factorisation) or krylov (Newton-Krylov, preconditioned)"},
+      {"ipopt-option", &s.ipopt_options, "ipopt: NAME=VALUE passed to Ipopt (repeatable; in a scene an array)"},
+      {"memory", &s.memory, "dfp, lbfgs: correction pairs kept (0: the backend's default)"},
+      {"wolfe-c1", &s.wolfe_c1, "dfp, lbfgs: sufficient-decrease constant of the strong Wolfe line search"},
+      {"wolfe-c2", &s.wolfe_c2, "dfp, lbfgs: curvature constant of the strong Wolfe line search (c1 < c2 < 1)"},
   };
 }
 

@@ -29,6 +29,11 @@ struct SolveSettings {
   std::string out = "shellnewton-out";
   bool quiet = false;
   double start_scale = 1.0, end_scale = 1.0;  ///< uniform scaling about the origin after reading
+  // Backend-specific (see SolverOptions).
+  std::string kinsol_linear_solver = "direct";
+  std::vector<std::string> ipopt_options;  ///< "name=value", repeatable
+  int memory = 0;
+  double wolfe_c1 = SolverOptions{}.wolfe_c1, wolfe_c2 = SolverOptions{}.wolfe_c2;
 
   std::set<std::string> from_scene;  ///< the keys whose value the scene set
 };
@@ -36,7 +41,7 @@ struct SolveSettings {
 /// One setting under its name: `--name` on the command line, `name` in a scene.
 struct Setting {
   std::string name;
-  std::variant<std::string*, int*, double*, bool*> value;
+  std::variant<std::string*, int*, double*, bool*, std::vector<std::string>*> value;
   std::string help;
   bool scene_relative = false;  ///< a file name, relative to the scene's folder in a scene
 };

@@ -1,5 +1,6 @@
 #include "cli/solve_command.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -121,6 +122,23 @@ SolverOptions checked_options(SolveSettings& settings) {
   options.gradient_tolerance = settings.gtol;
   options.max_iterations = settings.max_iter;
   options.threads = settings.threads;
+  try {
+    options.kinsol_linear_solver = kinsol_linear_solver_from_string(settings.kinsol_linear_solver);
+  } catch (const InputError& e) {
+    require(false, "kinsol-linear-solver", e.what());
+  }
+  for (const std::string& option : settings.ipopt_options) {
+    const auto equals = option.find('=');
+    require(equals != std::string::npos && equals > 0 && equals + 1 < option.size(), "ipopt-option",
+            "expected NAME=VALUE, got '" + option + "'");
+    options.ipopt_options.emplace_back(option.substr(0, equals), option.substr(equals + 1));
+  }
+  require(settings.memory >= 0, "memory", "must be >= 1 (or 0 for the backend's default)");
+  options.memory = settings.memory;
+  options.wolfe_c1 = settings.wolfe_c1;
+  options.wolfe_c2 = settings.wolfe_c2;
+  require(settings.wolfe_c1 > 0 && settings.wolfe_c1 < settings.wolfe_c2, "wolfe-c1", "need 0 < wolfe-c1 < wolfe-c2");
+  require(settings.wolfe_c2 < 1, "wolfe-c2", "need wolfe-c1 < wolfe-c2 < 1");
   if (const std::string why = options.validate(); !why.empty()) throw InputError(why);
   return options;
 }
@@ -187,11 +205,30 @@ void print_summary(const SolveSettings& settings, const PathEnergy& energy, cons
             << shell_file_name(steps, steps) << " and report.json to " << settings.out << "\n";
 }
 
+/// A backend-specific setting given for a backend that does not use it is
+/// probably a mistake, but harmless (a scene may keep options for several
+/// backends): say so on stderr.
+void note_unused_settings(const SolveSettings& settings, const CLI::App& app, Backend backend) {
+  const std::pair<const char*, std::vector<Backend>> users[] = {
+      {"kinsol-linear-solver", {Backend::kKinsol}},
+      {"ipopt-option", {Backend::kIpopt}},
+      {"memory", {Backend::kDfp, Backend::kLbfgs}},
+      {"wolfe-c1", {Backend::kDfp, Backend::kLbfgs}},
+      {"wolfe-c2", {Backend::kDfp, Backend::kLbfgs}},
+  };
+  for (const auto& [name, backends] : users) {
+    const bool given = given_on_command_line(app, name) || settings.from_scene.count(name);
+    if (given && std::find(backends.begin(), backends.end(), backend) == backends.end())
+      std::cerr << "note: " << name << " is ignored by the " << to_string(backend) << " backend\n";
+  }
+}
+
 int run_solve(SolveSettings& settings, const CLI::App& app) {
   const Clock::time_point started = Clock::now();
   if (!settings.scene.empty())
     read_scene(settings, [&app](const std::string& name) { return given_on_command_line(app, name); });
   SolverOptions options = checked_options(settings);
+  if (!settings.quiet) note_unused_settings(settings, app, options.backend);
   Shells shells = read_end_shells(settings);
   const std::vector<int> fixed = read_fixed(settings, shells.topology.num_vertices);
   PathEnergy energy(shells.topology, shells.vertices[0], shells.vertices[1], settings.steps, settings.material, fixed);
@@ -233,6 +270,11 @@ void add_setting(CLI::App& app, const Setting& setting, T* value) {
 }
 void add_setting(CLI::App& app, const Setting& setting, bool* value) {
   app.add_flag("--" + setting.name, *value, setting.help);
+}
+void add_setting(CLI::App& app, const Setting& setting, std::vector<std::string>* values) {
+  // One value per occurrence, so that the option does not swallow a scene file after it.
+  app.add_option("--" + setting.name, *values, setting.help)->expected(1)->multi_option_policy(
+      CLI::MultiOptionPolicy::TakeAll);
 }
 
 }  // namespace
