@@ -9,3 +9,8 @@ add_executable(bench_newton bench_newton.cpp)
 target_compile_options(bench_newton PRIVATE ${SHELLNEWTON_WARNINGS})
 target_compile_definitions(bench_newton PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 target_link_libraries(bench_newton PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
+
+add_executable(bench_backends bench_backends.cpp)
+target_compile_options(bench_backends PRIVATE ${SHELLNEWTON_WARNINGS})
+target_compile_definitions(bench_backends PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+target_link_libraries(bench_backends PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)

@@ -1,0 +1,172 @@
+// Every second-order backend on the scenes of issue "The other second-order
+// backends": the finger (fixed base, K = 8, η = 1e-4) and the cactus (fixed
+// bottom, K = 8, η = 1e-3), from the linear interpolation, to one common
+// tolerance ‖∇E‖ <= rtol · ‖∇E₀‖. Per run: status, iterations, Hessian
+// evaluations, linear solves, factorisations, Krylov iterations, wall time,
+// time per iteration, final ‖∇E‖ and path energy, and the time at which the
+// paper's criterion was met; the histories go to the JSON for the chart of
+// ‖∇E‖ against wall time (plot_backends.py).
+//
+//   bench_backends [--data DIR] [--out DIR] [--threads N] [--rtol R]
+//                  [--scenes finger,cactus] [--backends newton,newton-cg,kinsol,kinsol-krylov,ipopt]
+//                  [--max-iter N]
+//
+// kinsol-krylov is the kinsol backend with the Newton–Krylov linear solver.
+
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <shellnewton/errors.h>
+#include <shellnewton/solver.h>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "options.h"
+
+namespace {
+
+using namespace shellnewton;
+
+struct BenchScene {
+  std::string name, start, end, fixed;
+  double eta = 0.0;
+};
+
+const BenchScene kScenes[] = {
+    {"finger", "finger/finger0.ply", "finger/finger1.ply", "finger/finger_fixed.txt", 1e-4},
+    {"cactus", "cactus/cactus0.ply", "cactus/cactus1.ply", "cactus/cactus_fixed.txt", 1e-3},
+};
+
+std::vector<std::string> split(const std::string& list) {
+  std::vector<std::string> items;
+  std::stringstream in(list);
+  for (std::string item; std::getline(in, item, ',');)
+    if (!item.empty()) items.push_back(item);
+  return items;
+}
+
+PathEnergy load(const BenchScene& scene, const std::string& data) {
+  const Mesh a = read_mesh(data + "/" + scene.start), b = read_mesh(data + "/" + scene.end);
+  const Topology topology = build_topology(a.faces, static_cast<int>(a.vertices.rows()), scene.start);
+  Material material;
+  material.eta = scene.eta;
+  return PathEnergy(topology, a.vertices, b.vertices, 8, material,
+                    read_vertex_indices(data + "/" + scene.fixed, topology.num_vertices));
+}
+
+/// The solver options of a backend label ("kinsol-krylov": kinsol with Newton–Krylov).
+SolverOptions options_for(const std::string& label) {
+  SolverOptions options;
+  const bool krylov = label == "kinsol-krylov";
+  options.backend = backend_from_string(krylov ? "kinsol" : label);
+  if (krylov) options.kinsol_linear_solver = KinsolLinearSolver::kKrylov;
+  return options;
+}
+
+nlohmann::json run(const BenchScene& scene, const std::string& label, const std::string& data, int threads,
+                   double rtol, int max_iterations) {
+  PathEnergy path = load(scene, data);
+  path.set_threads(threads);
+  Eigen::VectorXd x = path.linear_interpolation(), grad;
+  const double initial_norm = (path.gradient(x, grad), grad.norm());
+  const double paper = paper_gradient_tolerance(path);
+  SolverOptions options = options_for(label);
+  options.threads = threads;
+  options.gradient_tolerance = rtol * initial_norm;
+  options.max_iterations = max_iterations;
+  options.progress = [&](const IterationRecord& r) {
+    std::printf("  %s %s %4d  E = %.15g  |grad| = %.3e  %.2f s\n", scene.name.c_str(), label.c_str(), r.iteration,
+                r.path_energy, r.gradient_norm, r.seconds);
+    std::fflush(stdout);
+    return true;
+  };
+  const SolverSummary s = solve(path, options, x);
+
+  double paper_seconds = -1.0;
+  nlohmann::json history = nlohmann::json::array();
+  for (const IterationRecord& r : s.history) {
+    if (paper_seconds < 0 && r.gradient_norm < paper) paper_seconds = r.seconds;
+    history.push_back({{"iteration", r.iteration}, {"gradient_norm", r.gradient_norm},
+                       {"path_energy", r.path_energy}, {"seconds", r.seconds}});
+  }
+  return {{"scene", scene.name},
+          {"backend", label},
+          {"unknowns", x.size()},
+          {"status", to_string(s.status)},
+          {"message", s.message},
+          {"iterations", s.iterations},
+          {"hessian_evaluations", s.hessian_evaluations},
+          {"gradient_evaluations", s.gradient_evaluations},
+          {"energy_evaluations", s.energy_evaluations},
+          {"linear_solves", s.linear_solves},
+          {"factorizations", s.factorizations},
+          {"krylov_iterations", s.krylov_iterations},
+          {"inertia_corrections", s.inertia_corrections},
+          {"wall_seconds", s.timings.total},
+          {"seconds_per_iteration", s.iterations > 0 ? s.timings.total / s.iterations : 0.0},
+          {"assembly_seconds", s.timings.assembly},
+          {"factorization_seconds", s.timings.factorization},
+          {"line_search_seconds", s.timings.line_search},
+          {"initial_gradient_norm", initial_norm},
+          {"tolerance", options.gradient_tolerance},
+          {"final_gradient_norm", s.gradient_norm},
+          {"path_energy", s.path_energy},
+          {"paper_tolerance", paper},
+          {"paper_criterion_seconds", paper_seconds},
+          {"history", history}};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  auto given = bench::parse_options(argc, argv,
+                                    {{"data", SHELLNEWTON_DATA_DIR},
+                                     {"out", "."},
+                                     {"threads", "2"},
+                                     {"rtol", "1e-9"},
+                                     {"scenes", "finger,cactus"},
+                                     {"backends", "newton,newton-cg,kinsol,kinsol-krylov,ipopt"},
+                                     {"max-iter", "500"}});
+  const int threads = std::stoi(given["threads"]), max_iterations = std::stoi(given["max-iter"]);
+  const double rtol = std::stod(given["rtol"]);
+  nlohmann::json runs = nlohmann::json::array();
+  std::ofstream csv(given["out"] + "/bench_backends.csv");
+  csv << "scene,backend,status,iterations,hessian_evaluations,linear_solves,factorizations,krylov_iterations,"
+         "wall_seconds,seconds_per_iteration,final_gradient_norm,path_energy,paper_criterion_seconds\n";
+  try {
+    for (const std::string& scene_name : split(given["scenes"])) {
+      const BenchScene* scene = nullptr;
+      for (const BenchScene& s : kScenes)
+        if (s.name == scene_name) scene = &s;
+      if (!scene) throw InputError("unknown scene '" + scene_name + "' (known: finger, cactus)");
+      for (const std::string& backend : split(given["backends"])) {
+        const nlohmann::json r = run(*scene, backend, given["data"], threads, rtol, max_iterations);
+        runs.push_back(r);
+        std::printf("%s %s: %s after %d iterations, %ld Hessians, %ld solves, %ld factorisations, %ld Krylov; "
+                    "%.2f s (%.3f s/iteration); |grad| %.3e, E = %.15g\n",
+                    scene_name.c_str(), backend.c_str(), r["status"].get<std::string>().c_str(),
+                    r["iterations"].get<int>(), r["hessian_evaluations"].get<long>(),
+                    r["linear_solves"].get<long>(), r["factorizations"].get<long>(),
+                    r["krylov_iterations"].get<long>(), r["wall_seconds"].get<double>(),
+                    r["seconds_per_iteration"].get<double>(), r["final_gradient_norm"].get<double>(),
+                    r["path_energy"].get<double>());
+        char line[512];
+        std::snprintf(line, sizeof line, "%s,%s,%s,%d,%ld,%ld,%ld,%ld,%.4f,%.4f,%.6e,%.15g,%.4f\n", scene_name.c_str(),
+                      backend.c_str(), r["status"].get<std::string>().c_str(), r["iterations"].get<int>(),
+                      r["hessian_evaluations"].get<long>(), r["linear_solves"].get<long>(),
+                      r["factorizations"].get<long>(), r["krylov_iterations"].get<long>(),
+                      r["wall_seconds"].get<double>(), r["seconds_per_iteration"].get<double>(),
+                      r["final_gradient_norm"].get<double>(), r["path_energy"].get<double>(),
+                      r["paper_criterion_seconds"].get<double>());
+        csv << line << std::flush;
+        std::ofstream(given["out"] + "/bench_backends.json") << nlohmann::json{{"threads", threads}, {"rtol", rtol}, {"runs", runs}}.dump(1) << '\n';
+      }
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_backends: %s\n", e.what());
+    return 1;
+  }
+  std::printf("wrote %s/bench_backends.json and bench_backends.csv\n", given["out"].c_str());
+  return 0;
+}
