@@ -459,8 +459,8 @@ TEST_F(NewtonInterface, InvalidOptionsThrowAndLeaveXAlone) {
   o.max_iterations = -1;
   expect_rejected(o, "max iterations -1");
   o = options();
-  o.backend = Backend::kIpopt;  // not built yet
-  expect_rejected(o, "ipopt backend");
+  o.ipopt_options = {{"", "1"}};
+  expect_rejected(o, "ipopt option without a name");
   EXPECT_TRUE(options().validate().empty());
 }
 

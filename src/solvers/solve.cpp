@@ -17,7 +17,7 @@ constexpr BackendEntry kBackends[] = {
     {Backend::kNewton, "newton", detail::minimize_newton},
     {Backend::kNewtonCG, "newton-cg", nullptr},
     {Backend::kKinsol, "kinsol", nullptr},
-    {Backend::kIpopt, "ipopt", nullptr},
+    {Backend::kIpopt, "ipopt", detail::minimize_ipopt},
     {Backend::kDfp, "dfp", nullptr},
     {Backend::kLbfgs, "lbfgs", nullptr},
 };

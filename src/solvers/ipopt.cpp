@@ -1,0 +1,516 @@
+// The ipopt backend: Ipopt 3.11 (filter line search, inertia-corrected
+// Newton steps on the KKT system, factorised by MUMPS) on the exact gradient
+// and the exact Hessian of the path energy.
+//
+// Rigid motions (the gauge). E is invariant under a rigid motion of each
+// interior shell that keeps its fixed vertices in place. Those motions form
+// the null space of {(t, ω) : t + ω × p = 0 for every fixed vertex p}: 6
+// dimensions without fixed vertices, 3 with one, 1 when all are collinear,
+// 0 for three or more non-collinear ones (rank decided by an SVD). For each
+// remaining generator v = (t + ω × (x_i⁰ − c))_i of shell k, with x⁰ the
+// start and c the centroid of its free vertices, the linear equality
+//     Σ_i v_i · (x_i − x_i⁰) = 0
+// is imposed: the translation rows keep the centroid, the rotation rows say
+// Σ_i (x_i⁰ − c) × (x_i − c) = 0, the stationarity condition of the
+// Procrustes (Kabsch) alignment of the shell onto its start. So the gauge
+// selects, among the rigidly moved copies of a minimiser, the one aligned
+// with the start, and it removes the 6(K−1)-dimensional near-null space from
+// the KKT matrix. The result does not depend on it: ∇E is orthogonal to the
+// rigid generators at x, which at an iterate near x⁰ span a space that meets
+// the complement of the constraint rows only in 0, so ∇E + Jᵀλ = 0 forces
+// λ = 0 and ∇E = 0; the multipliers vanish at the solution. The constraints
+// are linear and hold at the start, so every iterate satisfies them to
+// round-off and their Hessian is zero.
+//
+// Stopping. Ipopt's own tolerances are set out of reach (tol 1e-30, no
+// "acceptable" termination); the intermediate callback evaluates ‖∇E‖ at
+// the iterate Ipopt holds (ip_data->curr(), put back into our order by the
+// TNLPAdapter) and stops Ipopt (User_Requested_Stop) when it is <= the
+// tolerance, or when the progress callback says so. E = +∞ at a trial point
+// makes eval_f fail, and Ipopt cuts the step back. If the filter line search
+// fails Ipopt enters its restoration phase, which cannot help with linear
+// constraints that already hold: the callback stops it there and the solve
+// reports line_search_failed at the last regular iterate.
+//
+// Counts: Ipopt's iterations are the summary's; an iteration whose Hessian
+// Ipopt regularised (regularization_size > 0) is an inertia correction; the
+// numeric MUMPS factorisations are counted from Ipopt's linear-algebra log
+// (a journal of our own); linear solves are not reported by Ipopt and stay 0.
+
+#include <coin/IpIpoptApplication.hpp>
+#include <coin/IpIpoptCalculatedQuantities.hpp>
+#include <coin/IpIpoptData.hpp>
+#include <coin/IpOrigIpoptNLP.hpp>
+#include <coin/IpTNLP.hpp>
+#include <coin/IpTNLPAdapter.hpp>
+#include <dlfcn.h>
+
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <exception>
+#include <shellnewton/errors.h>
+#include <string>
+#include <vector>
+
+#include "solvers/monitor.h"
+
+namespace shellnewton::detail {
+namespace {
+
+using Ipopt::Index;
+using Ipopt::Number;
+
+std::string format(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.3e", value);
+  return buffer;
+}
+
+// ---------------------------------------------------------------------------
+// The gauge: J (x − x⁰) = 0, J sparse with constant entries (see the top).
+
+struct Gauge {
+  int rows = 0;
+  std::vector<Index> row, column;  // triplets of J
+  std::vector<double> value;
+};
+
+Eigen::Matrix3d cross_matrix(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+// Basis (columns) of the rigid motions (t, ω / length) of a shell that leave
+// the points `fixed` (relative to the centroid) in place.
+Eigen::MatrixXd unpinned_rigid_motions(const std::vector<Eigen::Vector3d>& fixed, double length) {
+  if (fixed.empty()) return Eigen::MatrixXd::Identity(6, 6);
+  Eigen::MatrixXd pin(3 * fixed.size(), 6);
+  for (std::size_t j = 0; j < fixed.size(); ++j)
+    pin.middleRows<3>(3 * j) << Eigen::Matrix3d::Identity(), -cross_matrix(fixed[j] / length);
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(pin, Eigen::ComputeFullV);
+  svd.setThreshold(1e-8);  // relative: near-collinear fixed vertices still pin
+  return svd.matrixV().rightCols(6 - svd.rank());
+}
+
+Gauge rigid_gauge(const PathEnergy& path, const Eigen::VectorXd& start) {
+  Gauge gauge;
+  const int free = path.num_free_vertices();
+  const std::vector<Vertices> shells = path.shells(start);
+  for (int k = 1; k < path.steps(); ++k) {
+    const auto vertex = [&](int j) { return Eigen::Vector3d(start.segment<3>(3 * (free * (k - 1) + j))); };
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (int j = 0; j < free; ++j) centroid += vertex(j) / free;
+    double length = 0.0;  // rms distance to the centroid: makes ω dimensionless
+    for (int j = 0; j < free; ++j) length += (vertex(j) - centroid).squaredNorm() / free;
+    length = std::sqrt(length) > 0 ? std::sqrt(length) : 1.0;
+    std::vector<Eigen::Vector3d> fixed;
+    for (int v : path.fixed_vertices()) fixed.push_back(shells[k].row(v).transpose() - centroid);
+    const Eigen::MatrixXd motions = unpinned_rigid_motions(fixed, length);
+    for (Eigen::Index m = 0; m < motions.cols(); ++m, ++gauge.rows)
+      for (int j = 0; j < free; ++j) {
+        const Eigen::Vector3d generator =
+            motions.col(m).head<3>() + motions.col(m).tail<3>().cross((vertex(j) - centroid) / length);
+        for (int c = 0; c < 3; ++c) {
+          gauge.row.push_back(gauge.rows);
+          gauge.column.push_back(3 * (free * (k - 1) + j) + c);
+          gauge.value.push_back(generator[c]);
+        }
+      }
+  }
+  return gauge;
+}
+
+// ---------------------------------------------------------------------------
+// A journal that keeps Ipopt's last error line and counts MUMPS's numeric
+// factorisations (Ipopt logs each at J_MOREDETAILED in J_LINEAR_ALGEBRA).
+
+class LogJournal : public Ipopt::Journal {
+ public:
+  explicit LogJournal(SolveMonitor& monitor) : Journal("shellnewton", Ipopt::J_NONE), monitor_(monitor) {
+    SetAllPrintLevels(Ipopt::J_ERROR);
+    SetPrintLevel(Ipopt::J_LINEAR_ALGEBRA, Ipopt::J_MOREDETAILED);
+  }
+  const std::string& last_error() const { return last_error_; }
+
+ protected:
+  void PrintImpl(Ipopt::EJournalCategory, Ipopt::EJournalLevel level, const char* text) override {
+    const std::string line(text);
+    if (line.rfind("Calling MUMPS-2", 0) == 0) monitor_.count_factorization();
+    if (level == Ipopt::J_ERROR && line.find_first_not_of(" \n") != std::string::npos)
+      last_error_ = line.substr(0, line.find_last_not_of(" \n") + 1);
+  }
+  void PrintfImpl(Ipopt::EJournalCategory category, Ipopt::EJournalLevel level, const char* format,
+                  va_list arguments) override {
+    char buffer[1024];
+    std::vsnprintf(buffer, sizeof buffer, format, arguments);
+    PrintImpl(category, level, buffer);
+  }
+  void FlushBufferImpl() override {}
+
+ private:
+  SolveMonitor& monitor_;
+  std::string last_error_;
+};
+
+// ---------------------------------------------------------------------------
+// The problem as Ipopt sees it.
+
+enum class Stop { kNone, kConverged, kInterrupted, kRestoration };
+
+class PathProblem : public Ipopt::TNLP {
+ public:
+  PathProblem(SolveMonitor& monitor, const Eigen::VectorXd& start, Gauge gauge)
+      : monitor_(monitor), start_(start), gauge_(std::move(gauge)), iterate_(start) {}
+
+  // The last iterate recorded (the start until the first record) and why the callback stopped Ipopt.
+  const Eigen::VectorXd& iterate() const { return iterate_; }
+  bool recorded() const { return recorded_; }
+  Stop stop() const { return stop_; }
+  double energy() const { return cache_.energy; }
+  double gradient_norm() const { return cache_.gradient.norm(); }
+  double linear_algebra_seconds() const { return linear_algebra_seconds_; }
+  void rethrow_if_failed() const {
+    if (error_) std::rethrow_exception(error_);
+  }
+
+  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& style) override {
+    n = static_cast<Index>(start_.size());
+    m = gauge_.rows;
+    nnz_jac_g = static_cast<Index>(gauge_.value.size());
+    nnz_h_lag = static_cast<Index>(monitor_.path().hessian_pattern().nonZeros());
+    style = C_STYLE;
+    return true;
+  }
+
+  bool get_bounds_info(Index n, Number* x_l, Number* x_u, Index m, Number* g_l, Number* g_u) override {
+    std::fill(x_l, x_l + n, -kNoBound);
+    std::fill(x_u, x_u + n, kNoBound);
+    std::fill(g_l, g_l + m, 0.0);
+    std::fill(g_u, g_u + m, 0.0);
+    return true;
+  }
+
+  bool get_starting_point(Index n, bool init_x, Number* x, bool init_z, Number*, Number*, Index m, bool init_lambda,
+                          Number* lambda) override {
+    if (init_x) std::copy(start_.data(), start_.data() + n, x);
+    if (init_lambda) std::fill(lambda, lambda + m, 0.0);  // the multipliers vanish at the solution
+    return !init_z;                                       // there are no bounds
+  }
+
+  bool eval_f(Index n, const Number* x, bool, Number& value) override {
+    return guarded([&] {
+      value = monitor_.energy(Eigen::Map<const Eigen::VectorXd>(x, n));
+      return std::isfinite(value);
+    });
+  }
+
+  bool eval_grad_f(Index n, const Number* x, bool, Number* grad) override {
+    return guarded([&] {
+      const Evaluation& at = evaluate(Eigen::Map<const Eigen::VectorXd>(x, n));
+      std::copy(at.gradient.data(), at.gradient.data() + n, grad);
+      return std::isfinite(at.energy);
+    });
+  }
+
+  bool eval_g(Index n, const Number* x, bool, Index m, Number* g) override {
+    std::fill(g, g + m, 0.0);
+    for (std::size_t e = 0; e < gauge_.value.size(); ++e)
+      g[gauge_.row[e]] += gauge_.value[e] * (x[gauge_.column[e]] - start_[gauge_.column[e]]);
+    return n == start_.size();
+  }
+
+  bool eval_jac_g(Index, const Number*, bool, Index, Index nele_jac, Index* row, Index* column,
+                  Number* values) override {
+    if (values) {
+      std::copy(gauge_.value.begin(), gauge_.value.end(), values);
+    } else {
+      std::copy(gauge_.row.begin(), gauge_.row.end(), row);
+      std::copy(gauge_.column.begin(), gauge_.column.end(), column);
+    }
+    return nele_jac == static_cast<Index>(gauge_.value.size());
+  }
+
+  // The lower triangle is the transpose of PathEnergy's upper CSC triangle:
+  // entry p of its value array sits at (column, row), so values map 1:1.
+  bool eval_h(Index n, const Number* x, bool, Number obj_factor, Index, const Number*, bool, Index nele_hess,
+              Index* row, Index* column, Number* values) override {
+    return guarded([&] {
+      const Eigen::SparseMatrix<double>& pattern = monitor_.path().hessian_pattern();
+      SHELLNEWTON_CHECK(nele_hess == pattern.nonZeros());
+      if (!values) {
+        for (Eigen::Index j = 0; j < pattern.outerSize(); ++j)
+          for (Eigen::Index p = pattern.outerIndexPtr()[j]; p < pattern.outerIndexPtr()[j + 1]; ++p) {
+            row[p] = static_cast<Index>(j);
+            column[p] = pattern.innerIndexPtr()[p];
+          }
+        return true;
+      }
+      cache_.x = Eigen::Map<const Eigen::VectorXd>(x, n);
+      cache_.energy = monitor_.hessian(cache_.x, hessian_, cache_.gradient);
+      if (!std::isfinite(cache_.energy)) return false;
+      SHELLNEWTON_CHECK(hessian_.nonZeros() == nele_hess);
+      Eigen::Map<Eigen::VectorXd>(values, nele_hess) = obj_factor * Eigen::Map<const Eigen::VectorXd>(hessian_.valuePtr(), nele_hess);
+      return true;
+    });
+  }
+
+  bool intermediate_callback(Ipopt::AlgorithmMode mode, Index iteration, Number, Number, Number, Number, Number,
+                             Number regularization, Number, Number alpha_primal, Index,
+                             const Ipopt::IpoptData* data, Ipopt::IpoptCalculatedQuantities* quantities) override {
+    return guarded([&] {
+      if (mode == Ipopt::RestorationPhaseMode) {
+        stop_ = Stop::kRestoration;
+        return false;
+      }
+      note_linear_algebra_time(data);
+      adapter(quantities).ResortX(*data->curr()->x(), iterate_.data());
+      const Evaluation& at = evaluate(iterate_);
+      SHELLNEWTON_CHECK(std::isfinite(at.energy));  // Ipopt accepts only points where eval_f succeeded
+      if (regularization > 0) ++monitor_.summary().inertia_corrections;
+      recorded_ = true;
+      if (!monitor_.record(iteration, at.energy, at.gradient.norm(), iteration == 0 ? 0.0 : alpha_primal,
+                           regularization)) {
+        stop_ = Stop::kInterrupted;
+        return false;
+      }
+      if (at.gradient.norm() <= monitor_.tolerance()) {
+        stop_ = Stop::kConverged;
+        return false;
+      }
+      return true;
+    });
+  }
+
+  void finalize_solution(Ipopt::SolverReturn, Index, const Number*, const Number*, const Number*, Index,
+                         const Number*, const Number*, Number, const Ipopt::IpoptData* data,
+                         Ipopt::IpoptCalculatedQuantities*) override {
+    note_linear_algebra_time(data);
+  }
+
+ private:
+  static constexpr double kNoBound = 1e20;  // beyond Ipopt's default nlp_{lower,upper}_bound_inf = ∓1e19
+
+  struct Evaluation {
+    Eigen::VectorXd x, gradient;
+    double energy = 0.0;
+  };
+
+  // E and ∇E at x, from the last gradient or Hessian evaluation when it was at x.
+  const Evaluation& evaluate(const Eigen::VectorXd& x) {
+    if (cache_.x.size() != x.size() || cache_.x != x) {
+      cache_.x = x;
+      cache_.energy = monitor_.gradient(cache_.x, cache_.gradient);
+    }
+    return cache_;
+  }
+  template <class F>
+  const Evaluation& evaluate(const Eigen::Map<F>& x) {
+    return evaluate(Eigen::VectorXd(x));
+  }
+
+  // The adapter that maps Ipopt's internal x back to ours (found once, in regular mode).
+  Ipopt::TNLPAdapter& adapter(Ipopt::IpoptCalculatedQuantities* quantities) {
+    if (!adapter_) {
+      auto* original = dynamic_cast<Ipopt::OrigIpoptNLP*>(Ipopt::GetRawPtr(quantities->GetIpoptNLP()));
+      SHELLNEWTON_CHECK(original != nullptr);
+      adapter_ = dynamic_cast<Ipopt::TNLPAdapter*>(Ipopt::GetRawPtr(original->nlp()));
+      SHELLNEWTON_CHECK(adapter_ != nullptr);
+    }
+    return *adapter_;
+  }
+
+  void note_linear_algebra_time(const Ipopt::IpoptData* data) {
+    if (!data) return;
+    auto& timing = const_cast<Ipopt::IpoptData*>(data)->TimingStats();
+    linear_algebra_seconds_ = timing.LinearSystemSymbolicFactorization().TotalWallclockTime() +
+                              timing.LinearSystemFactorization().TotalWallclockTime() +
+                              timing.LinearSystemBackSolve().TotalWallclockTime();
+  }
+
+  // Ipopt swallows exceptions thrown through it: keep the first one for the caller.
+  template <class F>
+  bool guarded(F&& work) {
+    try {
+      return work();
+    } catch (...) {
+      if (!error_) error_ = std::current_exception();
+      return false;
+    }
+  }
+
+  SolveMonitor& monitor_;
+  const Eigen::VectorXd start_;
+  const Gauge gauge_;
+  Eigen::VectorXd iterate_;
+  Evaluation cache_;
+  Eigen::SparseMatrix<double> hessian_;
+  Ipopt::TNLPAdapter* adapter_ = nullptr;
+  bool recorded_ = false;
+  Stop stop_ = Stop::kNone;
+  double linear_algebra_seconds_ = 0.0;
+  std::exception_ptr error_;
+};
+
+// ---------------------------------------------------------------------------
+// Options
+
+// Parses all of `text` as T, or fails.
+template <class T>
+bool parse(const std::string& text, T& value) {
+  std::size_t used = 0;
+  try {
+    if constexpr (std::is_same_v<T, int>) {
+      value = std::stoi(text, &used);
+    } else {
+      value = std::stod(text, &used);
+    }
+  } catch (const std::exception&) {
+    return false;
+  }
+  return used == text.size();
+}
+
+// Sets one option by the type Ipopt registers for it; throws InputError.
+void set_option(Ipopt::IpoptApplication& app, const std::string& name, const std::string& value) {
+  const Ipopt::SmartPtr<const Ipopt::RegisteredOption> option = app.RegOptions()->GetOption(name);
+  if (Ipopt::IsNull(option)) throw InputError("unknown Ipopt option '" + name + "'");
+  bool valid = false;
+  std::string expected;
+  switch (option->Type()) {
+    case Ipopt::OT_Integer: {
+      int integer = 0;
+      valid = parse(value, integer) && app.Options()->SetIntegerValue(name, integer);
+      expected = "an integer";
+      if (option->HasLower()) expected += " >= " + std::to_string(option->LowerInteger());
+      if (option->HasUpper()) expected += " <= " + std::to_string(option->UpperInteger());
+      break;
+    }
+    case Ipopt::OT_Number: {
+      double number = 0.0;
+      valid = parse(value, number) && app.Options()->SetNumericValue(name, number);
+      expected = "a number";
+      if (option->HasLower()) expected += (option->LowerStrict() ? " > " : " >= ") + format(option->LowerNumber());
+      if (option->HasUpper()) expected += (option->UpperStrict() ? " < " : " <= ") + format(option->UpperNumber());
+      break;
+    }
+    case Ipopt::OT_String:
+      valid = app.Options()->SetStringValue(name, value);
+      expected = "one of";
+      for (const auto& entry : option->GetValidStrings()) expected += " " + entry.value_;
+      break;
+    case Ipopt::OT_Unknown: break;
+  }
+  if (!valid) throw InputError("invalid value '" + value + "' for Ipopt option '" + name + "' (expected " + expected + ")");
+}
+
+void set_options(Ipopt::IpoptApplication& app, const SolverOptions& options) {
+  if (!app.Options()->SetStringValue("linear_solver", "mumps"))
+    throw InputError("this Ipopt build has no MUMPS (linear_solver mumps rejected)");
+  const std::pair<const char*, std::string> ours[] = {
+      {"hessian_approximation", "exact"},
+      {"jac_c_constant", "yes"},  // the gauge is linear
+      // Stopping is ours (the callback): Ipopt's own tests are out of reach.
+      {"tol", "1e-30"},
+      {"acceptable_iter", "0"},
+      {"max_iter", std::to_string(options.max_iterations)},
+      {"print_level", "0"},
+      {"sb", "yes"},
+  };
+  for (const auto& [name, value] : ours) set_option(app, name, value);
+  for (const auto& [name, value] : options.ipopt_options) set_option(app, name, value);
+}
+
+// ---------------------------------------------------------------------------
+// Outcome
+
+const char* status_name(Ipopt::ApplicationReturnStatus status) {
+  switch (status) {
+    case Ipopt::Solve_Succeeded: return "Solve_Succeeded";
+    case Ipopt::Solved_To_Acceptable_Level: return "Solved_To_Acceptable_Level";
+    case Ipopt::Infeasible_Problem_Detected: return "Infeasible_Problem_Detected";
+    case Ipopt::Search_Direction_Becomes_Too_Small: return "Search_Direction_Becomes_Too_Small";
+    case Ipopt::Diverging_Iterates: return "Diverging_Iterates";
+    case Ipopt::User_Requested_Stop: return "User_Requested_Stop";
+    case Ipopt::Feasible_Point_Found: return "Feasible_Point_Found";
+    case Ipopt::Maximum_Iterations_Exceeded: return "Maximum_Iterations_Exceeded";
+    case Ipopt::Restoration_Failed: return "Restoration_Failed";
+    case Ipopt::Error_In_Step_Computation: return "Error_In_Step_Computation";
+    case Ipopt::Maximum_CpuTime_Exceeded: return "Maximum_CpuTime_Exceeded";
+    case Ipopt::Not_Enough_Degrees_Of_Freedom: return "Not_Enough_Degrees_Of_Freedom";
+    case Ipopt::Invalid_Problem_Definition: return "Invalid_Problem_Definition";
+    case Ipopt::Invalid_Option: return "Invalid_Option";
+    case Ipopt::Invalid_Number_Detected: return "Invalid_Number_Detected";
+    case Ipopt::Unrecoverable_Exception: return "Unrecoverable_Exception";
+    case Ipopt::NonIpopt_Exception_Thrown: return "NonIpopt_Exception_Thrown";
+    case Ipopt::Insufficient_Memory: return "Insufficient_Memory";
+    case Ipopt::Internal_Error: return "Internal_Error";
+  }
+  return "an unknown status";
+}
+
+// CHOLMOD and MUMPS run in OpenBLAS, whose thread pool does not follow OpenMP.
+void set_blas_threads(int threads) {
+  using SetThreads = void (*)(int);
+  if (threads <= 0) return;
+  if (const auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(threads);
+}
+
+}  // namespace
+
+void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x) {
+  if (!std::isfinite(monitor.energy(x))) throw InputError("the start path has a collapsed triangle (E = +inf)");
+  set_blas_threads(options.threads);
+
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
+  // Silent while options are set; Initialize() gives the console print_level.
+  app->Jnlst()->GetJournal("console")->SetAllPrintLevels(Ipopt::J_NONE);
+  Ipopt::SmartPtr<LogJournal> log = new LogJournal(monitor);
+  app->Jnlst()->AddJournal(Ipopt::GetRawPtr(log));
+  set_options(*app, options);
+  if (app->Initialize("") != Ipopt::Solve_Succeeded)  // "": no ipopt.opt from the working directory
+    throw InputError("Ipopt rejected its options: " + log->last_error());
+
+  Ipopt::SmartPtr<PathProblem> problem = new PathProblem(monitor, x, rigid_gauge(monitor.path(), x));
+  const Ipopt::ApplicationReturnStatus status = app->OptimizeTNLP(Ipopt::GetRawPtr(problem));
+  problem->rethrow_if_failed();
+  monitor.summary().timings.factorization += problem->linear_algebra_seconds();
+  const std::string ipopt = std::string("Ipopt: ") + status_name(status);
+  if (!problem->recorded())
+    throw InputError("Ipopt stopped before its first iteration (" + ipopt +
+                     (log->last_error().empty() ? "" : ": " + log->last_error()) + ")");
+
+  x = problem->iterate();
+  const double energy = problem->energy(), gradient_norm = problem->gradient_norm();
+  const int iterations = monitor.summary().iterations;
+  const std::string at = " with gradient norm " + format(gradient_norm) + " (tolerance " + format(monitor.tolerance()) + "; ";
+  const auto finish = [&](Status ours, const std::string& message) { monitor.finish(ours, message, energy, gradient_norm); };
+  switch (problem->stop()) {
+    case Stop::kConverged:
+      return finish(Status::kConverged,
+                    "gradient norm " + format(gradient_norm) + " <= tolerance " + format(monitor.tolerance()));
+    case Stop::kInterrupted:
+      return finish(Status::kInterrupted, iterations == 0 ? "interrupted at the start"
+                                                          : "interrupted after iteration " + std::to_string(iterations));
+    case Stop::kRestoration:
+      return finish(Status::kLineSearchFailed, "Ipopt's filter line search failed after iteration " +
+                                                   std::to_string(iterations) + at + "Ipopt entered its restoration phase)");
+    case Stop::kNone: break;
+  }
+  switch (status) {
+    case Ipopt::Maximum_Iterations_Exceeded:
+      return finish(Status::kMaxIterations, "stopped after " + std::to_string(iterations) + " iterations" + at + ipopt + ")");
+    case Ipopt::Search_Direction_Becomes_Too_Small:
+    case Ipopt::Restoration_Failed:
+      return finish(Status::kLineSearchFailed, "no acceptable step after iteration " + std::to_string(iterations) + at +
+                                                   ipopt + ")");
+    default:
+      return finish(Status::kError, "Ipopt stopped after iteration " + std::to_string(iterations) + at + ipopt +
+                                        (log->last_error().empty() ? "" : ": " + log->last_error()) + ")");
+  }
+}
+
+}  // namespace shellnewton::detail
