@@ -1,19 +1,22 @@
 // The ipopt backend (src/solvers/ipopt.cpp) through solve(): on the small
-// scenes it reaches a tight tolerance and agrees with the newton backend; a
-// scene with fixed vertices; the solver interface (iteration limit, progress
-// callback); Ipopt option pass-through and its errors; inertia corrections
-// on an indefinite start.
+// scenes and on scenes with fixed vertices it reaches a tight tolerance and
+// agrees with the newton backend; its gauge keeps each shell aligned with
+// the start and the result does not depend on it; the solver interface
+// (iteration limit, progress callback, errors); Ipopt option pass-through
+// and its errors; inertia corrections on an indefinite start.
 //
-// Every solve runs on one thread; random starts have fixed seeds.
+// Every solve runs on one thread; random starts and motions have fixed seeds.
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdio>
 #include <shellnewton/errors.h>
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "solver_support.h"
@@ -22,32 +25,60 @@ namespace shellnewton {
 namespace {
 
 using namespace test_support;
+using test_support::MatrixXd;
+using test_support::Rng;
 using test_support::VectorXd;
 
+// Tolerance relative to ‖∇E₀‖, as in newton_test: Ipopt's Newton steps reach
+// it on every scene here (its last steps are quadratic, e.g. 9.9e-6 → 3.5e-9
+// on the plate), so no looser one is needed.
 constexpr double kRelativeTolerance = 1e-9;
+constexpr int kMaxIterations = 100;
 
 SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend backend = Backend::kIpopt) {
   SolverOptions o;
   o.backend = backend;
   o.gradient_tolerance = kRelativeTolerance * gradient_norm(e, start);
-  o.max_iterations = 100;
+  o.max_iterations = kMaxIterations;
   o.threads = 1;
   return o;
 }
 
-class IpoptSmallScenes : public ::testing::TestWithParam<SmallScene> {};
+// The summary agrees with its history and x with the summary's end state;
+// per iteration at most one Hessian and at least one factorisation.
+::testing::AssertionResult consistent(const SolverSummary& s, const PathEnergy& e, const VectorXd& x) {
+  std::ostringstream why;
+  if (s.history.size() != static_cast<std::size_t>(s.iterations + 1)) why << " history has " << s.history.size() << " records;";
+  for (std::size_t k = 0; k < s.history.size(); ++k)
+    if (s.history[k].iteration != static_cast<int>(k)) why << " record " << k << " is iteration " << s.history[k].iteration << ";";
+  if (s.hessian_evaluations > s.iterations) why << " " << s.hessian_evaluations << " Hessians;";
+  if (s.factorizations < s.iterations) why << " " << s.factorizations << " factorisations;";
+  if (s.inertia_corrections > s.iterations) why << " " << s.inertia_corrections << " inertia corrections;";
+  if (!s.history.empty() &&
+      (s.path_energy != s.history.back().path_energy || s.gradient_norm != s.history.back().gradient_norm))
+    why << " end state differs from the last record;";
+  if (std::abs(e.energy(x) - s.path_energy) > 1e-13 * std::abs(s.path_energy)) why << " E(x) differs;";
+  if (std::abs(gradient_norm(e, x) - s.gradient_norm) > 1e-12 * s.initial_gradient_norm) why << " |g(x)| differs;";
+  const Timings& t = s.timings;
+  if (!(t.assembly + t.factorization + t.line_search <= t.total * (1 + 1e-9) + 1e-6)) why << " timings do not add up;";
+  if (why.str().empty()) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "after " << s.iterations << " iterations:" << why.str();
+}
 
-TEST_P(IpoptSmallScenes, ReachesTheToleranceAndAgreesWithNewton) {
-  const SmallScene& c = GetParam();
-  PathEnergy e = make_energy(c.scene, c.steps);
-  const VectorXd start = e.linear_interpolation();
+// Both backends converge from `start`; E agrees within 1e-8 relative and
+// every interior shell within 1e-6 after rigid alignment.
+void expect_agrees_with_newton(const std::string& label, PathEnergy& e, const VectorXd& start) {
   VectorXd x = start, y = start;
-  const SolverSummary s = solve_and_print(c.label + " ipopt", e, tight_options(e, start), x);
-  const SolverSummary n = solve_and_print(c.label + " newton", e, tight_options(e, start, Backend::kNewton), y);
+  const SolverSummary s = solve_and_print(label + " ipopt", e, tight_options(e, start), x);
+  const SolverSummary n = solve_and_print(label + " newton", e, tight_options(e, start, Backend::kNewton), y);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   ASSERT_EQ(n.status, Status::kConverged) << n.message;
-  std::printf("ipopt: %d iterations, %ld factorisations, %ld inertia corrections; newton: %d iterations\n",
-              s.iterations, s.factorizations, s.inertia_corrections, n.iterations);
+  std::printf("ipopt: %d iterations, %ld factorisations, %ld inertia corrections; newton: %d iterations, %ld "
+              "factorisations\n",
+              s.iterations, s.factorizations, s.inertia_corrections, n.iterations, n.factorizations);
+  EXPECT_EQ(s.backend, Backend::kIpopt);
+  EXPECT_LE(s.gradient_norm, s.gradient_tolerance);
+  EXPECT_TRUE(consistent(s, e, x));
   EXPECT_NEAR(s.path_energy, n.path_energy, 1e-8 * n.path_energy);
   const std::vector<Vertices> a = e.shells(x), b = e.shells(y);
   for (std::size_t k = 1; k + 1 < a.size(); ++k) {
@@ -56,8 +87,334 @@ TEST_P(IpoptSmallScenes, ReachesTheToleranceAndAgreesWithNewton) {
   }
 }
 
+// ---------------------------------------------------------------------------
+// 1. Convergence and agreement with newton
+
+class IpoptSmallScenes : public ::testing::TestWithParam<SmallScene> {};
+
+TEST_P(IpoptSmallScenes, ReachesTheToleranceAndAgreesWithNewton) {
+  const SmallScene& c = GetParam();
+  PathEnergy e = make_energy(c.scene, c.steps);
+  expect_agrees_with_newton(c.label, e, e.linear_interpolation());
+}
+
 INSTANTIATE_TEST_SUITE_P(Scenes, IpoptSmallScenes, ::testing::ValuesIn(small_scenes()),
                          [](const ::testing::TestParamInfo<SmallScene>& scene) { return scene.param.label; });
+
+// Fixed vertices: three or more non-collinear ones pin every shell (no gauge),
+// one leaves the rotations about it (3 constraints per shell), two the
+// rotation about their axis (1 constraint per shell).
+struct FixedCase {
+  std::string label;
+  Scene scene;
+  int steps = 0;
+};
+
+void PrintTo(const FixedCase& c, std::ostream* os) { *os << c.label; }
+
+Scene plate_fixed_at(std::vector<int> fixed) {
+  Scene s = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  s.fixed = std::move(fixed);
+  return s;
+}
+
+class IpoptFixedVertices : public ::testing::TestWithParam<FixedCase> {};
+
+TEST_P(IpoptFixedVertices, ReachesTheToleranceAndAgreesWithNewton) {
+  const FixedCase& c = GetParam();
+  PathEnergy e = make_energy(c.scene, c.steps);
+  expect_agrees_with_newton(c.label, e, e.linear_interpolation());
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Scenes, IpoptFixedVertices,
+    ::testing::Values(FixedCase{"bumps_fixed_K3", bundled_scene("bumps/bumps_0.ply", "bumps/bumps_1.ply",
+                                                                "bumps/bumps_fixed.txt"), 3},
+                      FixedCase{"plate_one_fixed_K3", plate_fixed_at({60}), 3},
+                      FixedCase{"plate_two_fixed_K3", plate_fixed_at({0, 120}), 3}),
+    [](const ::testing::TestParamInfo<FixedCase>& c) { return c.param.label; });
+
+// ---------------------------------------------------------------------------
+// 2. The gauge
+
+class IpoptGauge : public ::testing::Test {
+ protected:
+  Scene scene_ = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  PathEnergy energy_ = make_energy(scene_, 3);
+};
+
+// The rotation constraints are the stationarity condition of the Kabsch
+// alignment onto the start, the translation ones fix the centroid: the best
+// rigid motion of each solution shell onto its start shell is the identity.
+TEST_F(IpoptGauge, EveryShellStaysAlignedWithTheStart) {
+  const VectorXd start = energy_.linear_interpolation();
+  VectorXd x = start;
+  const SolverSummary s = solve(energy_, tight_options(energy_, start), x);
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  const std::vector<Vertices> from = energy_.shells(start), to = energy_.shells(x);
+  for (std::size_t k = 1; k + 1 < to.size(); ++k) {
+    const Alignment a = kabsch(to[k], from[k]);
+    std::printf("shell %zu: |R - I| = %.3e, |t| = %.3e, moved by up to %.3f\n", k,
+                (a.rotation - Mat3::Identity()).norm(), a.translation.norm(), max_vertex_distance(to[k], from[k]));
+    EXPECT_LE((a.rotation - Mat3::Identity()).norm(), 1e-9) << "shell " << k;
+    EXPECT_LE(a.translation.norm(), 1e-9) << "shell " << k;
+    EXPECT_GT(max_vertex_distance(to[k], from[k]), 0.1) << "shell " << k;  // the shells did move
+  }
+}
+
+// Moving every interior shell of the start by its own rigid motion moves the
+// gauge with it: the same E and the same shells up to rigid motions.
+TEST_F(IpoptGauge, ResultDoesNotDependOnRigidMotionsOfTheStart) {
+  const VectorXd start = energy_.linear_interpolation();
+  std::vector<Vertices> shells = energy_.shells(start);
+  Rng rng(7);
+  for (std::size_t k = 1; k + 1 < shells.size(); ++k) shells[k] = random_rigid_motion(rng, 1.0)(shells[k]);
+  const VectorXd moved = energy_.unknowns(shells);
+  VectorXd x = start, y = moved;
+  const SolverSummary s = solve(energy_, tight_options(energy_, start), x);
+  const SolverSummary m = solve(energy_, tight_options(energy_, moved), y);
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  ASSERT_EQ(m.status, Status::kConverged) << m.message;
+  std::printf("E %.15g and %.15g after %d and %d iterations\n", s.path_energy, m.path_energy, s.iterations,
+              m.iterations);
+  EXPECT_NEAR(m.path_energy, s.path_energy, 1e-8 * s.path_energy);
+  const std::vector<Vertices> a = energy_.shells(x), b = energy_.shells(y);
+  for (std::size_t k = 1; k + 1 < a.size(); ++k) EXPECT_LE(aligned_distance(b[k], a[k]), 1e-6) << "shell " << k;
+}
+
+// ---------------------------------------------------------------------------
+// 3. The solver interface
+
+class IpoptInterface : public ::testing::Test {
+ protected:
+  Scene scene_ = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  PathEnergy energy_ = make_energy(scene_, 3);
+  VectorXd start_ = energy_.linear_interpolation();
+
+  SolverOptions options() const { return tight_options(energy_, start_); }
+};
+
+TEST_F(IpoptInterface, OneIterationStopsAtTheLimitWithTheIterate) {
+  SolverOptions o = options();
+  o.max_iterations = 1;
+  VectorXd x = start_;
+  const SolverSummary s = solve_and_print("plate K=3, 1 iteration", energy_, o, x);
+  EXPECT_EQ(s.status, Status::kMaxIterations) << s.message;
+  EXPECT_NE(s.message.find("Maximum_Iterations_Exceeded"), std::string::npos) << s.message;
+  EXPECT_EQ(s.iterations, 1);
+  EXPECT_EQ(s.hessian_evaluations, 1);
+  EXPECT_TRUE(consistent(s, energy_, x));
+  EXPECT_NE(x, start_);
+  EXPECT_LT(s.path_energy, energy_.energy(start_));
+}
+
+TEST_F(IpoptInterface, ZeroIterationsLeaveTheStart) {
+  SolverOptions o = options();
+  o.max_iterations = 0;
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_EQ(s.status, Status::kMaxIterations) << s.message;
+  EXPECT_EQ(s.iterations, 0);
+  EXPECT_EQ(s.hessian_evaluations, 0);
+  EXPECT_TRUE(consistent(s, energy_, x));
+  EXPECT_EQ(x, start_);
+}
+
+TEST_F(IpoptInterface, ConvergedStartReturnsAtOnce) {
+  SolverOptions o = options();
+  o.gradient_tolerance = 2.0 * gradient_norm(energy_, start_);
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_EQ(s.status, Status::kConverged) << s.message;
+  EXPECT_EQ(s.iterations, 0);
+  EXPECT_EQ(s.hessian_evaluations, 0);
+  EXPECT_EQ(x, start_);
+}
+
+// The callback sees every record, the start included, and false stops the
+// solve after that iteration with its iterate in x.
+TEST_F(IpoptInterface, ProgressCallbackInterruptsAfterThatIteration) {
+  constexpr int kStopAt = 2;
+  std::vector<IterationRecord> seen;
+  SolverOptions o = options();
+  o.progress = [&seen](const IterationRecord& r) {
+    seen.push_back(r);
+    return r.iteration < kStopAt;
+  };
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_EQ(s.status, Status::kInterrupted) << s.message;
+  EXPECT_EQ(s.iterations, kStopAt);
+  EXPECT_TRUE(consistent(s, energy_, x));
+  ASSERT_EQ(seen.size(), s.history.size());
+  for (std::size_t k = 0; k < seen.size(); ++k) EXPECT_EQ(seen[k].path_energy, s.history[k].path_energy);
+  // The same iterate as a solve limited to that many iterations.
+  SolverOptions limited = options();
+  limited.max_iterations = kStopAt;
+  VectorXd y = start_;
+  const SolverSummary l = solve(energy_, limited, y);
+  EXPECT_EQ(l.status, Status::kMaxIterations) << l.message;
+  EXPECT_EQ(x, y);
+  EXPECT_EQ(s.path_energy, l.path_energy);
+}
+
+TEST_F(IpoptInterface, ProgressCallbackInterruptsAtTheStart) {
+  SolverOptions o = options();
+  o.progress = [](const IterationRecord&) { return false; };
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_EQ(s.status, Status::kInterrupted) << s.message;
+  EXPECT_EQ(s.iterations, 0);
+  EXPECT_EQ(s.hessian_evaluations, 0);
+  EXPECT_EQ(x, start_);
+}
+
+// Moving a vertex of a face onto another collapses that triangle in shell 1.
+TEST_F(IpoptInterface, CollapsedStartThrows) {
+  std::vector<Vertices> shells = energy_.shells(start_);
+  const Faces& faces = energy_.topology().faces;
+  shells[1].row(faces(0, 1)) = shells[1].row(faces(0, 0));
+  VectorXd x = energy_.unknowns(shells);
+  ASSERT_EQ(energy_.energy(x), std::numeric_limits<double>::infinity());
+  const VectorXd before = x;
+  EXPECT_THROW(solve(energy_, options(), x), InputError);
+  EXPECT_EQ(x, before);
+}
+
+// K = 1 has no unknowns: nothing to do, E = W[start, end].
+TEST(IpoptSingleStep, NoUnknownsConvergeAtOnce) {
+  const Scene scene = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  PathEnergy e = make_energy(scene, 1);
+  VectorXd x = e.linear_interpolation();
+  SolverOptions o;
+  o.backend = Backend::kIpopt;
+  o.threads = 1;
+  const SolverSummary s = solve(e, o, x);
+  EXPECT_EQ(s.status, Status::kConverged) << s.message;
+  EXPECT_EQ(s.iterations, 0);
+  EXPECT_EQ(s.gradient_norm, 0.0);
+  EXPECT_EQ(s.path_energy, e.energy(x));
+}
+
+// ---------------------------------------------------------------------------
+// 4. Ipopt options
+
+TEST_F(IpoptInterface, IpoptsOwnOptionsOverrideOurs) {
+  SolverOptions o = options();
+  o.ipopt_options = {{"max_iter", "3"}};  // an integer, after shellnewton's max_iter = max_iterations
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_EQ(s.status, Status::kMaxIterations) << s.message;
+  EXPECT_EQ(s.iterations, 3);
+}
+
+// With its own tolerance loosened (a number), Ipopt declares success before
+// ‖∇E‖ reaches ours: that is not convergence.
+TEST_F(IpoptInterface, IpoptsOwnSuccessIsNotConvergence) {
+  SolverOptions o = options();
+  o.ipopt_options = {{"tol", "1e-2"}};
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_EQ(s.status, Status::kError) << s.message;
+  EXPECT_NE(s.message.find("Solve_Succeeded"), std::string::npos) << s.message;
+  EXPECT_GT(s.gradient_norm, o.gradient_tolerance);
+  EXPECT_TRUE(consistent(s, energy_, x));
+}
+
+// Ipopt prints nothing by default; print_level (an integer) brings its log back.
+TEST_F(IpoptInterface, SilentUnlessPrintLevelIsGiven) {
+  SolverOptions o = options();
+  o.max_iterations = 2;
+  VectorXd x = start_;
+  ::testing::internal::CaptureStdout();
+  solve(energy_, o, x);
+  const std::string silent = ::testing::internal::GetCapturedStdout();
+  o.ipopt_options = {{"print_level", "5"}};
+  x = start_;
+  ::testing::internal::CaptureStdout();
+  solve(energy_, o, x);
+  const std::string verbose = ::testing::internal::GetCapturedStdout();
+  EXPECT_EQ(silent, "");
+  EXPECT_NE(verbose.find("iter    objective"), std::string::npos) << verbose.substr(0, 2000);
+}
+
+// A string option naming a linear solver this Ipopt lacks fails before the
+// first iteration, instead of falling back to MUMPS.
+TEST_F(IpoptInterface, UnavailableLinearSolverThrows) {
+  SolverOptions o = options();
+  o.ipopt_options = {{"linear_solver", "ma27"}};
+  VectorXd x = start_;
+  try {
+    solve(energy_, o, x);
+    ADD_FAILURE() << "no exception";
+  } catch (const InputError& error) {
+    std::printf("%s\n", error.what());
+    const std::string what = error.what();
+    EXPECT_NE(what.find("MA27 not available"), std::string::npos) << what;
+    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
+  }
+  EXPECT_EQ(x, start_);
+}
+
+TEST_F(IpoptInterface, UnknownOptionsAndBadValuesThrowBeforeSolving) {
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"no_such_option", "1"},       {"max_iter", "three"},      {"max_iter", "-1"},  {"max_iter", "2.5"},
+      {"tol", "0"},                  {"tol", "1e-8x"},           {"mu_strategy", "sideways"},
+  };
+  for (const auto& [name, value] : bad) {
+    SCOPED_TRACE(name + "=" + value);
+    SolverOptions o = options();
+    int records = 0;
+    o.progress = [&records](const IterationRecord&) { return ++records > 0; };
+    o.ipopt_options = {{name, value}};
+    VectorXd x = start_;
+    try {
+      solve(energy_, o, x);
+      ADD_FAILURE() << "no exception";
+    } catch (const InputError& error) {
+      const std::string what = error.what();
+      std::printf("%s\n", what.c_str());
+      EXPECT_NE(what.find("'" + name + "'"), std::string::npos) << what;
+      EXPECT_EQ(what.find('\n'), std::string::npos) << what;
+    }
+    EXPECT_EQ(records, 0);
+    EXPECT_EQ(x, start_);
+  }
+}
+
+// ---------------------------------------------------------------------------
+// 5. An indefinite start (the set-up of newton_test): Ipopt must regularise
+// the Hessian for the right inertia, and needs no regularisation at the end.
+
+double smallest_eigenvalue(const PathEnergy& e, const VectorXd& x) {
+  Eigen::SparseMatrix<double> upper;
+  EXPECT_TRUE(std::isfinite(e.hessian(x, upper)));
+  const MatrixXd dense = MatrixXd(Eigen::SparseMatrix<double>(upper.selfadjointView<Eigen::Upper>()));
+  return Eigen::SelfAdjointEigenSolver<MatrixXd>(dense, Eigen::EigenvaluesOnly).eigenvalues()[0];
+}
+
+TEST(IpoptIndefinite, IndefiniteStartNeedsInertiaCorrections) {
+  Scene scene = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  scene.fixed = {0, 10, 60, 110, 120};  // corners and centre: no gauge
+  PathEnergy e = make_energy(scene, 3);
+  Rng rng(51);
+  const double edge = mean_edge_length(scene.topology, scene.start);
+  VectorXd x = e.linear_interpolation() + random_vector(rng, e.num_unknowns(), 0.1 * edge);
+  ASSERT_LT(smallest_eigenvalue(e, x), 0.0);
+
+  const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, tight_options(e, x), x);
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  ASSERT_GE(s.history.size(), 2u);
+  EXPECT_GT(s.history[1].regularization, 0.0);
+  EXPECT_GT(s.inertia_corrections, 0);
+  long regularised = 0;
+  for (const IterationRecord& r : s.history) regularised += r.regularization > 0;
+  EXPECT_EQ(s.inertia_corrections, regularised);
+  EXPECT_GT(s.factorizations, s.iterations);  // the corrections refactorise
+  EXPECT_EQ(s.history.back().regularization, 0.0);
+  EXPECT_GT(smallest_eigenvalue(e, x), 0.0);
+  EXPECT_TRUE(consistent(s, e, x));
+}
 
 }  // namespace
 }  // namespace shellnewton

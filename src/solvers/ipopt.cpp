@@ -124,6 +124,19 @@ Gauge rigid_gauge(const PathEnergy& path, const Eigen::VectorXd& start) {
   return gauge;
 }
 
+// Ipopt's exception reports span lines and name its source file: keep the message, on one line.
+std::string one_line(std::string text) {
+  const std::string marker = "Exception message: ";
+  if (const auto at = text.find(marker); at != std::string::npos) text.erase(0, at + marker.size());
+  std::string out;
+  for (char c : text) {
+    if (c == '\n' || c == '\t') c = ' ';
+    if (c != ' ' || (!out.empty() && out.back() != ' ')) out += c;
+  }
+  while (!out.empty() && out.back() == ' ') out.pop_back();
+  return out;
+}
+
 // ---------------------------------------------------------------------------
 // A journal that keeps Ipopt's last error line and counts MUMPS's numeric
 // factorisations (Ipopt logs each at J_MOREDETAILED in J_LINEAR_ALGEBRA).
@@ -140,8 +153,7 @@ class LogJournal : public Ipopt::Journal {
   void PrintImpl(Ipopt::EJournalCategory, Ipopt::EJournalLevel level, const char* text) override {
     const std::string line(text);
     if (line.rfind("Calling MUMPS-2", 0) == 0) monitor_.count_factorization();
-    if (level == Ipopt::J_ERROR && line.find_first_not_of(" \n") != std::string::npos)
-      last_error_ = line.substr(0, line.find_last_not_of(" \n") + 1);
+    if (level == Ipopt::J_ERROR && line.find_first_not_of(" \n") != std::string::npos) last_error_ = one_line(line);
   }
   void PrintfImpl(Ipopt::EJournalCategory category, Ipopt::EJournalLevel level, const char* format,
                   va_list arguments) override {
@@ -173,6 +185,8 @@ class PathProblem : public Ipopt::TNLP {
   double energy() const { return cache_.energy; }
   double gradient_norm() const { return cache_.gradient.norm(); }
   double linear_algebra_seconds() const { return linear_algebra_seconds_; }
+  // E at the start (∇E too, kept for Ipopt's first gradient).
+  double start_energy() { return evaluate(start_).energy; }
   void rethrow_if_failed() const {
     if (error_) std::rethrow_exception(error_);
   }
@@ -251,6 +265,7 @@ class PathProblem : public Ipopt::TNLP {
       }
       cache_.x = Eigen::Map<const Eigen::VectorXd>(x, n);
       cache_.energy = monitor_.hessian(cache_.x, hessian_, cache_.gradient);
+      cache_.valid = true;
       if (!std::isfinite(cache_.energy)) return false;
       SHELLNEWTON_CHECK(hessian_.nonZeros() == nele_hess);
       Eigen::Map<Eigen::VectorXd>(values, nele_hess) = obj_factor * Eigen::Map<const Eigen::VectorXd>(hessian_.valuePtr(), nele_hess);
@@ -268,21 +283,25 @@ class PathProblem : public Ipopt::TNLP {
       }
       note_linear_algebra_time(data);
       adapter(quantities).ResortX(*data->curr()->x(), iterate_.data());
-      const Evaluation& at = evaluate(iterate_);
-      SHELLNEWTON_CHECK(std::isfinite(at.energy));  // Ipopt accepts only points where eval_f succeeded
       if (regularization > 0) ++monitor_.summary().inertia_corrections;
-      recorded_ = true;
-      if (!monitor_.record(iteration, at.energy, at.gradient.norm(), iteration == 0 ? 0.0 : alpha_primal,
-                           regularization)) {
-        stop_ = Stop::kInterrupted;
-        return false;
-      }
-      if (at.gradient.norm() <= monitor_.tolerance()) {
-        stop_ = Stop::kConverged;
-        return false;
-      }
-      return true;
+      return record(iteration, iteration == 0 ? 0.0 : alpha_primal, regularization);
     });
+  }
+
+  // Records the iterate (E and ∇E at it) and decides whether to go on.
+  bool record(int iteration, double step, double regularization) {
+    const Evaluation& at = evaluate(iterate_);
+    SHELLNEWTON_CHECK(std::isfinite(at.energy));  // Ipopt accepts only points where eval_f succeeded
+    recorded_ = true;
+    if (!monitor_.record(iteration, at.energy, at.gradient.norm(), step, regularization)) {
+      stop_ = Stop::kInterrupted;
+      return false;
+    }
+    if (at.gradient.norm() <= monitor_.tolerance()) {
+      stop_ = Stop::kConverged;
+      return false;
+    }
+    return true;
   }
 
   void finalize_solution(Ipopt::SolverReturn, Index, const Number*, const Number*, const Number*, Index,
@@ -297,13 +316,15 @@ class PathProblem : public Ipopt::TNLP {
   struct Evaluation {
     Eigen::VectorXd x, gradient;
     double energy = 0.0;
+    bool valid = false;
   };
 
   // E and ∇E at x, from the last gradient or Hessian evaluation when it was at x.
   const Evaluation& evaluate(const Eigen::VectorXd& x) {
-    if (cache_.x.size() != x.size() || cache_.x != x) {
+    if (!cache_.valid || cache_.x.size() != x.size() || cache_.x != x) {
       cache_.x = x;
       cache_.energy = monitor_.gradient(cache_.x, cache_.gradient);
+      cache_.valid = true;
     }
     return cache_;
   }
@@ -326,9 +347,9 @@ class PathProblem : public Ipopt::TNLP {
   void note_linear_algebra_time(const Ipopt::IpoptData* data) {
     if (!data) return;
     auto& timing = const_cast<Ipopt::IpoptData*>(data)->TimingStats();
-    linear_algebra_seconds_ = timing.LinearSystemSymbolicFactorization().TotalWallclockTime() +
-                              timing.LinearSystemFactorization().TotalWallclockTime() +
-                              timing.LinearSystemBackSolve().TotalWallclockTime();
+    // The KKT solves: MUMPS's analysis, factorisations (with the inertia
+    // corrections) and solves; Ipopt 3.11 times MUMPS's factorisation only here.
+    linear_algebra_seconds_ = timing.PDSystemSolverTotal().TotalWallclockTime();
   }
 
   // Ipopt swallows exceptions thrown through it: keep the first one for the caller.
@@ -462,9 +483,7 @@ void set_blas_threads(int threads) {
 }  // namespace
 
 void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x) {
-  if (!std::isfinite(monitor.energy(x))) throw InputError("the start path has a collapsed triangle (E = +inf)");
   set_blas_threads(options.threads);
-
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
   // Silent while options are set; Initialize() gives the console print_level.
   app->Jnlst()->GetJournal("console")->SetAllPrintLevels(Ipopt::J_NONE);
@@ -475,19 +494,26 @@ void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::
     throw InputError("Ipopt rejected its options: " + log->last_error());
 
   Ipopt::SmartPtr<PathProblem> problem = new PathProblem(monitor, x, rigid_gauge(monitor.path(), x));
-  const Ipopt::ApplicationReturnStatus status = app->OptimizeTNLP(Ipopt::GetRawPtr(problem));
+  if (!std::isfinite(problem->start_energy())) throw InputError("the start path has a collapsed triangle (E = +inf)");
+  // A start within the tolerance (K = 1 among them: no unknowns, which Ipopt
+  // does not iterate on) needs no Ipopt.
+  const bool done_at_start = problem->gradient_norm() <= monitor.tolerance();
+  const Ipopt::ApplicationReturnStatus status =
+      done_at_start ? (problem->record(0, 0.0, 0.0), Ipopt::User_Requested_Stop) : app->OptimizeTNLP(GetRawPtr(problem));
   problem->rethrow_if_failed();
   monitor.summary().timings.factorization += problem->linear_algebra_seconds();
   const std::string ipopt = std::string("Ipopt: ") + status_name(status);
-  if (!problem->recorded())
-    throw InputError("Ipopt stopped before its first iteration (" + ipopt +
-                     (log->last_error().empty() ? "" : ": " + log->last_error()) + ")");
+  const std::string why = log->last_error().empty() ? "" : ": " + log->last_error();
+  if (!problem->recorded()) throw InputError("Ipopt stopped before its first iteration (" + ipopt + why + ")");
 
   x = problem->iterate();
   const double energy = problem->energy(), gradient_norm = problem->gradient_norm();
   const int iterations = monitor.summary().iterations;
-  const std::string at = " with gradient norm " + format(gradient_norm) + " (tolerance " + format(monitor.tolerance()) + "; ";
-  const auto finish = [&](Status ours, const std::string& message) { monitor.finish(ours, message, energy, gradient_norm); };
+  const std::string after = " after iteration " + std::to_string(iterations) + " with gradient norm " +
+                            format(gradient_norm) + " (tolerance " + format(monitor.tolerance()) + "; ";
+  const auto finish = [&](Status ours, const std::string& message) {
+    monitor.finish(ours, message, energy, gradient_norm);
+  };
   switch (problem->stop()) {
     case Stop::kConverged:
       return finish(Status::kConverged,
@@ -496,20 +522,15 @@ void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::
       return finish(Status::kInterrupted, iterations == 0 ? "interrupted at the start"
                                                           : "interrupted after iteration " + std::to_string(iterations));
     case Stop::kRestoration:
-      return finish(Status::kLineSearchFailed, "Ipopt's filter line search failed after iteration " +
-                                                   std::to_string(iterations) + at + "Ipopt entered its restoration phase)");
+      return finish(Status::kLineSearchFailed,
+                    "Ipopt's filter line search failed" + after + "it entered its restoration phase)");
     case Stop::kNone: break;
   }
   switch (status) {
-    case Ipopt::Maximum_Iterations_Exceeded:
-      return finish(Status::kMaxIterations, "stopped after " + std::to_string(iterations) + " iterations" + at + ipopt + ")");
+    case Ipopt::Maximum_Iterations_Exceeded: return finish(Status::kMaxIterations, "stopped" + after + ipopt + ")");
     case Ipopt::Search_Direction_Becomes_Too_Small:
-    case Ipopt::Restoration_Failed:
-      return finish(Status::kLineSearchFailed, "no acceptable step after iteration " + std::to_string(iterations) + at +
-                                                   ipopt + ")");
-    default:
-      return finish(Status::kError, "Ipopt stopped after iteration " + std::to_string(iterations) + at + ipopt +
-                                        (log->last_error().empty() ? "" : ": " + log->last_error()) + ")");
+    case Ipopt::Restoration_Failed: return finish(Status::kLineSearchFailed, "no acceptable step" + after + ipopt + ")");
+    default: return finish(Status::kError, "Ipopt stopped" + after + ipopt + why + ")");
   }
 }
 
