@@ -433,7 +433,8 @@ void set_options(Ipopt::IpoptApplication& app, const SolverOptions& options) {
     throw InputError("this Ipopt build has no MUMPS (linear_solver mumps rejected)");
   const std::pair<const char*, std::string> ours[] = {
       {"hessian_approximation", "exact"},
-      {"jac_c_constant", "yes"},  // the gauge is linear
+      {"jac_c_constant", "yes"},       // the gauge is linear
+      {"constr_mult_init_max", "0"},  // λ = 0 at the start, as at the solution: no least-squares solve
       // Stopping is ours (the callback): Ipopt's own tests are out of reach.
       {"tol", "1e-30"},
       {"acceptable_iter", "0"},
