@@ -32,6 +32,18 @@
 // constraints that already hold: the callback stops it there and the solve
 // reports line_search_failed at the last regular iterate.
 //
+// Options. Ours (set first, any can be overridden through
+// SolverOptions::ipopt_options): MUMPS, the exact Hessian, a constant
+// constraint Jacobian, multipliers started at 0 (their value at the
+// solution; saves a least-squares solve), no output. mu_strategy and the
+// other barrier options do not matter: there are no bounds or inequalities.
+// Measured on the finger (K = 3 and 8) and kept at Ipopt's defaults: the
+// MUMPS orderings (mumps_pivot_order 0, 2, 3, 4 vs auto), mumps_scaling 0,
+// mumps_permuting_scaling 0, mumps_pivtol 0 and mumps_mem_percent 100 change
+// the CPU time by less than the noise; perturb_dec_fact 0.1 (a faster
+// decrease of the Hessian regularisation) took 37 iterations and 95
+// factorisations instead of 26 and 52 (finger, K = 3).
+//
 // Counts: Ipopt's iterations are the summary's; an iteration whose Hessian
 // Ipopt regularised (regularization_size > 0) is an inertia correction; the
 // numeric MUMPS factorisations are counted from Ipopt's linear-algebra log
@@ -182,11 +194,12 @@ class PathProblem : public Ipopt::TNLP {
   const Eigen::VectorXd& iterate() const { return iterate_; }
   bool recorded() const { return recorded_; }
   Stop stop() const { return stop_; }
-  double energy() const { return cache_.energy; }
-  double gradient_norm() const { return cache_.gradient.norm(); }
+  double energy() const { return recorded_energy_; }
+  double gradient_norm() const { return recorded_gradient_norm_; }
   double linear_algebra_seconds() const { return linear_algebra_seconds_; }
   // E at the start (∇E too, kept for Ipopt's first gradient).
   double start_energy() { return evaluate(start_).energy; }
+  double start_gradient_norm() { return evaluate(start_).gradient.norm(); }
   void rethrow_if_failed() const {
     if (error_) std::rethrow_exception(error_);
   }
@@ -293,11 +306,13 @@ class PathProblem : public Ipopt::TNLP {
     const Evaluation& at = evaluate(iterate_);
     SHELLNEWTON_CHECK(std::isfinite(at.energy));  // Ipopt accepts only points where eval_f succeeded
     recorded_ = true;
-    if (!monitor_.record(iteration, at.energy, at.gradient.norm(), step, regularization)) {
+    recorded_energy_ = at.energy;
+    recorded_gradient_norm_ = at.gradient.norm();
+    if (!monitor_.record(iteration, recorded_energy_, recorded_gradient_norm_, step, regularization)) {
       stop_ = Stop::kInterrupted;
       return false;
     }
-    if (at.gradient.norm() <= monitor_.tolerance()) {
+    if (recorded_gradient_norm_ <= monitor_.tolerance()) {
       stop_ = Stop::kConverged;
       return false;
     }
@@ -371,6 +386,7 @@ class PathProblem : public Ipopt::TNLP {
   Eigen::SparseMatrix<double> hessian_;
   Ipopt::TNLPAdapter* adapter_ = nullptr;
   bool recorded_ = false;
+  double recorded_energy_ = 0.0, recorded_gradient_norm_ = 0.0;
   Stop stop_ = Stop::kNone;
   double linear_algebra_seconds_ = 0.0;
   std::exception_ptr error_;
@@ -498,7 +514,7 @@ void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::
   if (!std::isfinite(problem->start_energy())) throw InputError("the start path has a collapsed triangle (E = +inf)");
   // A start within the tolerance (K = 1 among them: no unknowns, which Ipopt
   // does not iterate on) needs no Ipopt.
-  const bool done_at_start = problem->gradient_norm() <= monitor.tolerance();
+  const bool done_at_start = problem->start_gradient_norm() <= monitor.tolerance();
   const Ipopt::ApplicationReturnStatus status =
       done_at_start ? (problem->record(0, 0.0, 0.0), Ipopt::User_Requested_Stop) : app->OptimizeTNLP(GetRawPtr(problem));
   problem->rethrow_if_failed();
