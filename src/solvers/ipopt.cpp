@@ -40,9 +40,11 @@
 // Measured on the finger (K = 3 and 8) and kept at Ipopt's defaults: the
 // MUMPS orderings (mumps_pivot_order 0, 2, 3, 4 vs auto), mumps_scaling 0,
 // mumps_permuting_scaling 0, mumps_pivtol 0 and mumps_mem_percent 100 change
-// the CPU time by less than the noise; perturb_dec_fact 0.1 (a faster
-// decrease of the Hessian regularisation) took 37 iterations and 95
-// factorisations instead of 26 and 52 (finger, K = 3).
+// the CPU time by less than the noise. The inertia correction's constants
+// (finger, K = 3; default: 26 iterations, 52 factorisations): perturb_dec_fact
+// 0.1 gives 37 and 95, 0.6 gives 28 and 53, perturb_inc_fact 4 gives 27 and
+// 56, first_hessian_perturbation 1 gives 26 and 50 (but its best value
+// depends on the scale of the Hessian).
 //
 // Counts: Ipopt's iterations are the summary's; an iteration whose Hessian
 // Ipopt regularised (regularization_size > 0) is an inertia correction; the
