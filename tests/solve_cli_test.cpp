@@ -401,6 +401,27 @@ TEST_F(SolveCliTest, IterationLimitExitsWithTwoAndWritesThePath) {
   for (int k = 0; k <= 4; ++k) EXPECT_NO_THROW(shellnewton::read_mesh((out / shell_name(k)).string())) << k;
 }
 
+// Backend-specific options reach their backend, from the command line and
+// from a scene: an Ipopt iteration limit, and an unknown Ipopt option.
+TEST_F(SolveCliTest, BackendOptionsReachTheBackend) {
+  const Result limited = solve(plate, plate_rolled, 3, temp("limited"),
+                               {"--backend", "ipopt", "--ipopt-option", "max_iter=2", "--ipopt-option", "print_level=0"});
+  EXPECT_EQ(limited.status, 2) << limited.err;
+  EXPECT_EQ(report(temp("limited"))["status"], "max_iterations");
+  EXPECT_EQ(report(temp("limited"))["iterations"], 2);
+  const fs::path file = scene("ipopt.toml", "start = \"" + plate + "\"\nend = \"" + plate_rolled +
+                                                "\"\nsteps = 3\nbackend = \"ipopt\"\nipopt-option = [\"max_iter=1\"]\n");
+  const Result from_scene = run({file.string(), "--quiet", "--out", temp("scene_out").string()});
+  EXPECT_EQ(from_scene.status, 2) << from_scene.err;
+  EXPECT_EQ(report(temp("scene_out"))["iterations"], 1);
+  check_bad_input(solve(plate, plate_rolled, 3, temp("bad"), {"--backend", "ipopt", "--ipopt-option", "frobnicate=1"}),
+                  {"frobnicate"});
+  EXPECT_FALSE(fs::exists(temp("bad")));
+  const Result noted = solve(plate, plate_rolled, 2, temp("noted"), {"--memory", "7"});
+  EXPECT_EQ(noted.status, 0) << noted.err;
+  EXPECT_NE(noted.err.find("note: memory is ignored by the newton backend"), std::string::npos) << noted.err;
+}
+
 TEST_F(SolveCliTest, BadInputExitsWithOneLineAndWritesNothing) {
   write_file(temp("fixed_out_of_range.txt"), "1\n5\n");
   write_file(temp("a_file"), "not a directory\n");

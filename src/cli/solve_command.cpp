@@ -133,6 +133,10 @@ SolverOptions checked_options(SolveSettings& settings) {
             "expected NAME=VALUE, got '" + option + "'");
     options.ipopt_options.emplace_back(option.substr(0, equals), option.substr(equals + 1));
   }
+  if (options.backend == Backend::kIpopt && !settings.ipopt_options.empty()) {
+    const std::string why = options.validate();  // Ipopt checks the names and values
+    require(why.empty(), "ipopt-option", why);
+  }
   require(settings.memory >= 0, "memory", "must be >= 1 (or 0 for the backend's default)");
   options.memory = settings.memory;
   options.wolfe_c1 = settings.wolfe_c1;

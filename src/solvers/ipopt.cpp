@@ -499,13 +499,29 @@ void set_blas_threads(int threads) {
   if (const auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(threads);
 }
 
+
+// An application whose console is silent while the options are set
+// (Initialize() then gives the console the print_level).
+Ipopt::SmartPtr<Ipopt::IpoptApplication> silent_application() {
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
+  app->Jnlst()->GetJournal("console")->SetAllPrintLevels(Ipopt::J_NONE);
+  return app;
+}
+
 }  // namespace
+
+std::string ipopt_options_error(const SolverOptions& options) {
+  try {
+    set_options(*silent_application(), options);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return {};
+}
 
 void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x) {
   set_blas_threads(options.threads);
-  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
-  // Silent while options are set; Initialize() gives the console print_level.
-  app->Jnlst()->GetJournal("console")->SetAllPrintLevels(Ipopt::J_NONE);
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = silent_application();
   Ipopt::SmartPtr<LogJournal> log = new LogJournal(monitor);
   app->Jnlst()->AddJournal(Ipopt::GetRawPtr(log));
   set_options(*app, options);

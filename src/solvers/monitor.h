@@ -58,5 +58,7 @@ class SolveMonitor {
 // The backends. Each minimises E from x, reporting through the monitor.
 void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
 void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
+/// Empty if Ipopt accepts options.ipopt_options (names and values), else why not.
+std::string ipopt_options_error(const SolverOptions& options);
 
 }  // namespace shellnewton::detail

@@ -73,6 +73,8 @@ std::string SolverOptions::validate() const {
            ": need 0 < c1 < c2 < 1";
   for (const auto& [name, value] : ipopt_options)
     if (name.empty() || value.empty()) return "invalid ipopt option '" + name + "=" + value + "': expected name=value";
+  if (backend == Backend::kIpopt)
+    if (std::string why = detail::ipopt_options_error(*this); !why.empty()) return why;
   if (!entry(backend).minimize) return "the " + to_string(backend) + " backend is not available in this build";
   return {};
 }
