@@ -37,3 +37,4 @@ add_test(NAME install_consumer
                  -DBUILD_DIR=${PROJECT_BINARY_DIR}
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.cmake)
+shellnewton_test(projected_hessian_test)

@@ -58,6 +58,18 @@ class PathEnergy {
   /// Returns +∞ (outputs unspecified) outside the domain.
   double hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper,
                  Eigen::VectorXd* grad = nullptr) const;
+  /// hessian() with a positive semidefinite approximation of the Hessian, in
+  /// the same pattern, for Newton steps far from a minimiser. Each element's
+  /// Hessian is Jᵀ (∂²W/∂z²) J plus the invariants' curvature weighted by
+  /// ∂W/∂z (z: the Gram entries and the II differences). Here the density
+  /// Hessians ∂²W/∂z² (membrane and bending, 6 by 6 each) and the Gram
+  /// curvature weights (3 by 3 per triangle) are replaced by their nearest
+  /// semidefinite matrices (negative eigenvalues set to 0), and the curvature
+  /// of II, weighted by ∂W_bend/∂Δ of either sign, is left out. Where every
+  /// piece is already semidefinite and ∂W_bend/∂Δ = 0 (e.g. on a path that
+  /// does not deform) it equals hessian().
+  double projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper,
+                           Eigen::VectorXd* grad = nullptr) const;
   /// The sparsity pattern of the Hessian's upper triangle (values zero). It
   /// is the same for every x, so factorisations can reuse their ordering.
   const Eigen::SparseMatrix<double>& hessian_pattern() const;

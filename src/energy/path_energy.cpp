@@ -12,6 +12,7 @@
 #include "energy/stencils.h"
 #include "gram.h"
 #include "membrane.h"
+#include "psd_projection.h"
 #include "second_fundamental_form.h"
 
 namespace shellnewton {
@@ -40,6 +41,8 @@ struct PathEnergy::Impl {
   // The bending values of this evaluation are needed: η > 0, or the caller
   // asked for the terms of each step (reported even when η = 0).
   mutable bool bending_values = false;
+  // This evaluation assembles projected_hessian(): semidefinite element terms.
+  mutable bool projected = false;
 
   // Workspace of one evaluation, per (shell or step, face).
   mutable std::vector<Vertices> shells;
@@ -75,7 +78,7 @@ struct PathEnergy::Impl {
   }
 
   double evaluate(const Eigen::VectorXd& x, Order order, Eigen::VectorXd* grad, Eigen::SparseMatrix<double>* hess,
-                  std::vector<EnergyTerms>* step_terms) const;
+                  std::vector<EnergyTerms>* step_terms, bool projected_hessian = false) const;
   void second_fundamental_forms(bool jacobians) const;
   void element(int k, int f, Order order, Eigen::VectorXd* grad, double* hess) const;
   void curvature_hessian(int s, int f, double* hess) const;
@@ -122,7 +125,7 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
     if (bending_values) w_bend[e] = finite_or_infinity(kernels::bending_density_value(gu, difference));
     return;
   }
-  const kernels::Density Wm = kernels::membrane_density(gu, gd, material.lambda, material.mu, second);
+  kernels::Density Wm = kernels::membrane_density(gu, gd, material.lambda, material.mu, second);
   w_mem[e] = finite_or_infinity(Wm.value);
   kernels::Density Wb;
   if (bending) {
@@ -152,6 +155,10 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
   }
   scatter_gradient(g, f, k - 1, *grad);
   if (!second) return;
+  if (projected) {
+    Wm.hessian = kernels::psd_projection(Wm.hessian);
+    if (bending) Wb.hessian = kernels::psd_projection(Wb.hessian);
+  }
 
   // Block (a, b) of Jᵀ (∂²E/∂z²) J, built per stencil vertex (no 36×36 matrix):
   // Y_b = (∂²E/∂z²) J_b split by invariant, then block = J_aᵀ Y_b.
@@ -183,7 +190,11 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
       }
     }
   // The Gram entries are quadratic: their curvature weighted by ∂E/∂ḡ, ∂E/∂g.
-  const Mat3 curvature_u = kernels::Gram::vertex_weights(w_u), curvature_d = kernels::Gram::vertex_weights(w_g);
+  Mat3 curvature_u = kernels::Gram::vertex_weights(w_u), curvature_d = kernels::Gram::vertex_weights(w_g);
+  if (projected) {
+    curvature_u = kernels::psd_projection(curvature_u);
+    curvature_d = kernels::psd_projection(curvature_d);
+  }
   scatter_blocks<2>(f, k - 1, hess, [&](int sa, int a, int sb, int b) -> Mat3 {
     const VertexFactors& y = v[sb][b];
     Mat3 block = v[sa][a].D.transpose() * y.Yd;
@@ -314,7 +325,8 @@ void PathEnergy::Impl::scatter_gradient(const Vec<36>& local, int f, int first_s
 }
 
 double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::VectorXd* grad,
-                                  Eigen::SparseMatrix<double>* hess, std::vector<EnergyTerms>* step_terms) const {
+                                  Eigen::SparseMatrix<double>* hess, std::vector<EnergyTerms>* step_terms,
+                                  bool projected_hessian) const {
   const Eigen::Index n = layout.pattern.rows();
   if (x.size() != n)
     throw InputError("path energy: " + std::to_string(x.size()) + " unknowns given, " + std::to_string(n) + " expected");
@@ -325,6 +337,7 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
   w_bend.assign(w_mem.size(), 0.0);
   alpha.assign(w_mem.size(), Vec3::Zero());
   bending_values = bending || step_terms != nullptr;
+  projected = projected_hessian;
   if (bending_values) second_fundamental_forms(bending && order != Order::kValue);
   double* hess_values = nullptr;
   if (grad) grad->setZero(n);
@@ -340,7 +353,7 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
 #pragma omp parallel for schedule(static) num_threads(threads)
     for (int e = 0; e < steps * m; ++e) element(e / m + 1, e % m, order, nullptr, nullptr);
   } else {
-    const bool curvature = order == Order::kHessian && bending;
+    const bool curvature = order == Order::kHessian && bending && !projected;  // the curvature of II is indefinite
     for_each_element([&](int k, int f) { element(k, f, order, grad, hess_values); },
                      [&](int shell, int f) {
                        if (curvature) curvature_hessian(shell, f, hess_values);
@@ -455,6 +468,12 @@ double PathEnergy::gradient(const Eigen::VectorXd& x, Eigen::VectorXd& grad) con
 double PathEnergy::hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper, Eigen::VectorXd* grad) const {
   Eigen::VectorXd scratch;
   return impl_->evaluate(x, Order::kHessian, grad ? grad : &scratch, &upper, nullptr);
+}
+
+double PathEnergy::projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper,
+                                     Eigen::VectorXd* grad) const {
+  Eigen::VectorXd scratch;
+  return impl_->evaluate(x, Order::kHessian, grad ? grad : &scratch, &upper, nullptr, true);
 }
 
 const Eigen::SparseMatrix<double>& PathEnergy::hessian_pattern() const { return impl_->layout.pattern; }

@@ -38,6 +38,16 @@ double SolveMonitor::hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<doubl
   return value;
 }
 
+double SolveMonitor::projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper,
+                                       Eigen::VectorXd& grad) {
+  const auto start = Clock::now();
+  const double value = energy_.projected_hessian(x, upper, &grad);
+  for (long* count : {&summary_.energy_evaluations, &summary_.gradient_evaluations, &summary_.hessian_evaluations})
+    ++*count;
+  summary_.timings.assembly += seconds_since(start);
+  return value;
+}
+
 bool SolveMonitor::record(int iteration, double path_energy, double gradient_norm, double step_length,
                           double regularization) {
   summary_.iterations = iteration;

@@ -18,6 +18,8 @@ class SolveMonitor {
   double energy(const Eigen::VectorXd& x);
   double gradient(const Eigen::VectorXd& x, Eigen::VectorXd& grad);
   double hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper, Eigen::VectorXd& grad);
+  /// hessian() with PathEnergy::projected_hessian (counted as a Hessian).
+  double projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper, Eigen::VectorXd& grad);
 
   /// Times a block of linear algebra (factorisations, solves).
   template <class F>
