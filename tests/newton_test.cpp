@@ -95,8 +95,10 @@ SolverOptions tight_options(const PathEnergy& e, const VectorXd& start) {
 }
 
 // The summary agrees with its history and the evaluation counts with the
-// algorithm: per iteration one Hessian, one solve, at least one
-// factorisation, a gradient after the step and at least one trial energy.
+// algorithm: per iteration one solve, a gradient after the step, at least one
+// trial energy, and one Hessian, or two when the exact one was rejected by a
+// failed factorisation and the projected one assembled instead: at least one
+// factorisation per Hessian.
 ::testing::AssertionResult counts_consistent(const SolverSummary& s) {
   std::ostringstream why;
   const long n = s.iterations;
@@ -109,9 +111,9 @@ SolverOptions tight_options(const PathEnergy& e, const VectorXd& start) {
     if (k > 0 && r.seconds < s.history[k - 1].seconds) why << " time goes back at " << k << ";";
     if (!(r.regularization >= 0.0)) why << " shift " << r.regularization << " at " << k << ";";
   }
-  if (s.hessian_evaluations != n) why << " " << s.hessian_evaluations << " Hessians;";
+  if (s.hessian_evaluations < n || s.hessian_evaluations > 2 * n) why << " " << s.hessian_evaluations << " Hessians;";
   if (s.linear_solves != n) why << " " << s.linear_solves << " solves;";
-  if (s.factorizations < n) why << " " << s.factorizations << " factorisations;";
+  if (s.factorizations < s.hessian_evaluations) why << " " << s.factorizations << " factorisations;";
   if (s.gradient_evaluations < n + 1) why << " " << s.gradient_evaluations << " gradients;";
   if (s.energy_evaluations < s.gradient_evaluations + n) why << " " << s.energy_evaluations << " energies;";
   if (!s.history.empty()) {
@@ -504,7 +506,8 @@ TEST(NewtonSingleStep, NoUnknownsConvergeAtOnce) {
 // 5. An indefinite start
 //
 // Fixed vertices remove the rigid null space, so at the minimiser the
-// Hessian is positive definite and the shift must return to 0.
+// Hessian is positive definite and the shift must return to 0: the solve
+// starts on the projected Hessian and ends on the exact one, unshifted.
 
 constexpr double kNoise = 0.1;  // 0.3 and 0.5 stall far from the minimum within 100 iterations
 
@@ -540,7 +543,11 @@ TEST(NewtonIndefinite, IndefiniteStartConvergesAndTheShiftVanishes) {
               s.history.back().regularization);
   EXPECT_GT(at_end, 0.0);
   EXPECT_EQ(s.history.back().regularization, 0.0);
-  EXPECT_GT(s.factorizations, s.iterations);  // some factorisations failed
+  // With fixed vertices exact steps are unshifted, so the shift β marks the
+  // projected phase, which the solve starts in; and the only factorisations
+  // that fail are exact Hessians found indefinite, each replaced by one
+  // projected Hessian that factorises at once.
+  EXPECT_EQ(s.factorizations, s.hessian_evaluations);
   EXPECT_TRUE(converges_quadratically(s));
   EXPECT_TRUE(decreases_monotonically(s));
   EXPECT_TRUE(counts_consistent(s));
