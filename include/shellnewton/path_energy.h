@@ -67,7 +67,8 @@ class PathEnergy {
   /// semidefinite matrices (negative eigenvalues set to 0), and the curvature
   /// of II, weighted by ∂W_bend/∂Δ of either sign, is left out. Where every
   /// piece is already semidefinite and ∂W_bend/∂Δ = 0 (e.g. on a path that
-  /// does not deform) it equals hessian().
+  /// does not deform) it equals hessian() up to round-off. The Newton
+  /// backend (src/solvers/newton.cpp) steps with it far from a minimiser.
   double projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper,
                            Eigen::VectorXd* grad = nullptr) const;
   /// The sparsity pattern of the Hessian's upper triangle (values zero). It
