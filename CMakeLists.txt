@@ -65,6 +65,9 @@ add_library(shellnewton_lib SHARED
   src/linalg/sparse_cholesky.cpp
   src/solvers/monitor.cpp
   src/solvers/newton.cpp
+  src/solvers/newton_cg.cpp
+  src/solvers/shell_preconditioner.cpp
+  src/solvers/steihaug_cg.cpp
   src/solvers/solve.cpp
   src/io/output.cpp
 )

@@ -15,7 +15,7 @@ struct BackendEntry {
 
 constexpr BackendEntry kBackends[] = {
     {Backend::kNewton, "newton", detail::minimize_newton},
-    {Backend::kNewtonCG, "newton-cg", nullptr},
+    {Backend::kNewtonCG, "newton-cg", detail::minimize_newton_cg},
     {Backend::kKinsol, "kinsol", nullptr},
     {Backend::kIpopt, "ipopt", nullptr},
     {Backend::kDfp, "dfp", nullptr},
