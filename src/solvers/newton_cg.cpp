@@ -53,7 +53,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <limits>
 #include <optional>
 #include <shellnewton/errors.h>
@@ -157,10 +156,6 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
       }
     }
 
-    if (std::getenv("NCG_DEBUG"))
-      std::fprintf(stderr, "it %d radius %.3e stop %d cg %d norm %.3e pred %.3e actual %.3e ratio %.3e shift %.3e\n",
-                   iteration, radius, static_cast<int>(cg.stop), cg.iterations, cg.norm, predicted, actual, ratio,
-                   preconditioner->largest_relative_shift());
     const double used_radius = radius;
     const bool on_boundary = cg.stop == CgStop::kBoundary || cg.stop == CgStop::kNegativeCurvature;
     if (ratio < kShrinkRatio)

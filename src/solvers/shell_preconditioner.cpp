@@ -118,10 +118,6 @@ bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const
     failures += !update_block(block, attempts);
   }
   factorizations += attempts;
-  largest_relative_shift_ = 0.0;
-  for (const Block& block : blocks_)
-    largest_relative_shift_ =
-        std::max(largest_relative_shift_, block.shift / std::max(block.upper.diagonal().cwiseAbs().maxCoeff(), 1e-300));
   return failures == 0;
 }
 

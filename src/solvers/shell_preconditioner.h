@@ -56,8 +56,8 @@ class ShellPreconditioner {
   /// positive definite. `factorizations` counts the attempts, failed included.
   bool update(const Eigen::SparseMatrix<double>& upper, const Eigen::VectorXd& x, int threads, long& factorizations);
   void apply(const Eigen::VectorXd& r, Eigen::VectorXd& z, int threads) const;
-  /// The largest shift of the last update, relative to its block's largest |diagonal entry|.
-  double largest_relative_shift() const { return largest_relative_shift_; }
+  /// τ_k of shell k's block in the last update (0 for kDiagonal).
+  double shift(int shell) const { return blocks_[static_cast<std::size_t>(shell)].shift; }
 
  private:
   using BlockFactor = Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Upper, Eigen::AMDOrdering<int>>;
@@ -78,7 +78,6 @@ class ShellPreconditioner {
   Eigen::Index block_size_ = 0;
   std::vector<Block> blocks_;
   Eigen::MatrixXd time_coupling_;  // kTimeCoupled: (T/2)⁻¹
-  double largest_relative_shift_ = 0.0;
 };
 
 /// The newton-cg backend with a chosen preconditioner (the baseline
