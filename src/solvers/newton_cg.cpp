@@ -17,22 +17,29 @@
 // term η_k = min(1/2, sqrt(‖∇E‖)) (N&W §7.1), which makes the tail
 // superlinear (order 1.5) while early, inexact steps stay cheap.
 //
-// Preconditioner (shell_preconditioner.h): block Jacobi over the interior
-// shells, M = diag(H_kk + τ_k I), with one sparse Cholesky factor per shell
-// block (the pattern analysed once, the blocks factorised in parallel);
-// τ_k is the smallest of a geometric sequence for which the factor exists
-// (the rule is in shell_preconditioner.cpp). The path Hessian itself is never
-// factorised. The path couples neighbouring shells, so the preconditioned
-// Hessian keeps the spectrum of a time Laplacian, cond ~ (2K/π)², which CG
-// handles in tens of iterations; the stiff within-shell spread (membrane vs
-// η·bending) is taken out by the block factors.
+// Preconditioner (shell_preconditioner.h). One sparse Cholesky factor per
+// interior shell of its diagonal block, L_k L_kᵀ = H_kk + τ_k I (pattern
+// analysed once, blocks factorised in parallel over the shells; τ_k the
+// smallest of a geometric sequence for which the factor exists, the rule is
+// in shell_preconditioner.cpp); the path Hessian itself is never factorised.
+// Block Jacobi, M = diag(H_kk + τ_k I), leaves the coupling of neighbouring
+// shells out: H ≈ K T ⊗ A for a time Laplacian T, so a motion that is
+// smooth in time has sᵀHs ≈ (1 − cos(π/K)) sᵀMs, and the M-norm region
+// then cuts such steps (the bulk of the path's motion) short by up to
+// 1/(1 − cos(π/K)) ≈ 13 for K = 8. The default therefore couples the block
+// factors in time, M = L (T/2 ⊗ I) Lᵀ (exact when neighbouring blocks are
+// alike, ∂₁∂₂W ≈ −∂₂²W), at the cost of block Jacobi: on the finger (K = 8)
+// it converged in 36 iterations where block Jacobi had not after 100. (The
+// approximation is cruder where neighbouring shells are rotated against each
+// other: at the minimiser of the plate, K = 6, CG needs 21 iterations with
+// it, 13 with block Jacobi, 465 with the diagonal; newton_cg_test.)
 //
 // Rigid motions. Without fixed vertices E is invariant under an independent
 // rigid motion of every interior shell: ∇E is orthogonal to the 6 rigid
 // modes of each shell (exactly), H nearly annihilates them (exactly for
 // translations), and the shell blocks are singular. The preconditioner
 // includes the orthogonal projection P onto the complement of each shell's
-// rigid modes at x: M⁻¹ := P (H_kk + τ_k I)⁻¹ P. CG then runs in that
+// rigid modes at x: it applies P M⁻¹ P. CG then runs in that
 // complement (every search direction is in the range of P), on a consistent
 // system since ∇E is in it too; the step has no first-order rigid
 // component, and the result cannot depend on one. The trust region bounds
@@ -72,9 +79,26 @@ constexpr double kStepRoundOff = 1e-15;      // relative to max |x_i|: a smaller
 constexpr int kMaxCgIterations = 1000;
 
 std::string format(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.3e", value);
-  return buffer;
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3e", value);
+  return text;
+}
+
+// Finishes the solve when ‖∇E‖ meets the tolerance or the iteration limit is
+// passed (the messages are the newton backend's); true when it did.
+bool finished(SolveMonitor& monitor, int iteration, int max_iterations, double energy, double gradient_norm) {
+  std::string why;
+  Status status = Status::kConverged;
+  if (gradient_norm <= monitor.tolerance()) {
+    why = "gradient norm " + format(gradient_norm) + " <= tolerance " + format(monitor.tolerance());
+  } else if (iteration > max_iterations) {
+    status = Status::kMaxIterations;
+    why = "stopped after " + std::to_string(max_iterations) + " iterations with gradient norm " + format(gradient_norm);
+  } else {
+    return false;
+  }
+  monitor.finish(status, why, energy, gradient_norm);
+  return true;
 }
 
 }  // namespace
@@ -88,11 +112,12 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
   PathEnergy& path = monitor.path();
   const int threads = path.threads();
   Eigen::VectorXd grad;
-  double energy = monitor.gradient(x, grad);
+  double energy = monitor.gradient(x, grad), gradient_norm = grad.norm();
   if (!std::isfinite(energy)) throw InputError("the start path has a collapsed triangle (E = +inf)");
-  double gradient_norm = grad.norm();
-  if (!monitor.record(0, energy, gradient_norm, 0.0))
-    return monitor.finish(Status::kInterrupted, "interrupted at the start", energy, gradient_norm);
+  if (!monitor.record(0, energy, gradient_norm, 0.0)) {
+    monitor.finish(Status::kInterrupted, "interrupted at the start", energy, gradient_norm);
+    return;
+  }
 
   Eigen::SparseMatrix<double> hessian;
   std::optional<SymmetricProduct> product;
@@ -104,15 +129,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
   bool new_iterate = true;
   double radius = 0.0;  // 0: not yet set
   for (int iteration = 1;; ++iteration) {
-    if (gradient_norm <= monitor.tolerance())
-      return monitor.finish(Status::kConverged, "gradient norm " + format(gradient_norm) + " <= tolerance " +
-                                                    format(monitor.tolerance()),
-                            energy, gradient_norm);
-    if (iteration > options.max_iterations)
-      return monitor.finish(Status::kMaxIterations,
-                            "stopped after " + std::to_string(options.max_iterations) + " iterations with gradient norm " +
-                                format(gradient_norm),
-                            energy, gradient_norm);
+    if (finished(monitor, iteration, options.max_iterations, energy, gradient_norm)) return;
 
     if (new_iterate) {
       monitor.hessian(x, hessian, grad);
