@@ -15,6 +15,7 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 #include <shellnewton/errors.h>
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
@@ -201,15 +202,25 @@ SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend 
   return o;
 }
 
-// E never increases (rejected steps repeat the previous E; the slack is
-// round-off of E between evaluations, as in newton_test).
+// The plate, K = 3, from the linear interpolation: far from converged after
+// a few iterations.
+struct Plate {
+  SmallScene scene = small_scenes()[0];
+  PathEnergy energy = make_energy(scene.scene, scene.steps);
+  VectorXd start = energy.linear_interpolation();
+  SolverOptions options() const { return tight_options(energy, start); }
+};
+
+// E never increases: rejected steps repeat the previous E; the slack is the
+// round-off of E between evaluations (1e-13 |E|, as in newton_test).
 ::testing::AssertionResult decreases_monotonically(const SolverSummary& s) {
-  for (std::size_t k = 1; k < s.history.size(); ++k) {
-    const double before = s.history[k - 1].path_energy, after = s.history[k].path_energy;
-    if (!(after <= before + 1e-13 * std::abs(before)))
-      return ::testing::AssertionFailure() << "E increases at iteration " << k << ": " << before << " -> " << after;
-  }
-  return ::testing::AssertionSuccess();
+  const auto increase = std::adjacent_find(
+      s.history.begin(), s.history.end(), [](const IterationRecord& a, const IterationRecord& b) {
+        return !(b.path_energy <= a.path_energy + 1e-13 * std::abs(a.path_energy));
+      });
+  if (increase == s.history.end()) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "E increases after iteration " << increase->iteration << ": "
+                                       << increase->path_energy << " -> " << std::next(increase)->path_energy;
 }
 
 // The counts agree with the algorithm: one truncated CG solve per
@@ -217,14 +228,16 @@ SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend 
 // iteration (none after a rejected step), at least one block factorisation
 // per shell and Hessian, a trial energy per iteration.
 ::testing::AssertionResult counts_consistent(const SolverSummary& s, int shells) {
-  std::ostringstream why;
   const long n = s.iterations;
-  if (s.history.size() != static_cast<std::size_t>(n + 1)) why << " history has " << s.history.size() << " records;";
-  for (std::size_t k = 0; k < s.history.size(); ++k) {
-    const IterationRecord& r = s.history[k];
-    if (r.iteration != static_cast<int>(k)) why << " record " << k << " is iteration " << r.iteration << ";";
-    if (k == 0 ? r.step_length != 0.0 : !(r.step_length > 0.0)) why << " radius " << r.step_length << " at " << k << ";";
-    if (r.regularization != 0.0) why << " regularization at " << k << ";";
+  std::ostringstream why;
+  if (static_cast<long>(s.history.size()) != n + 1) why << " " << s.history.size() << " records;";
+  int k = 0;
+  for (const IterationRecord& r : s.history) {
+    // Numbered from 0, a positive radius after the start, no Hessian shift.
+    const bool radius_ok = k == 0 ? r.step_length == 0.0 : r.step_length > 0.0;
+    if (r.iteration != k || !radius_ok || r.regularization != 0.0)
+      why << " record " << k << ": iteration " << r.iteration << ", radius " << r.step_length << ";";
+    ++k;
   }
   if (s.linear_solves != n) why << " " << s.linear_solves << " CG solves;";
   if (s.krylov_iterations < n) why << " " << s.krylov_iterations << " CG iterations;";
@@ -301,14 +314,13 @@ TEST(NewtonCgFixedVertices, BumpsAgreeWithNewton) {
 // Each interior shell moved by its own rigid motion: the same path up to
 // those motions (tolerances as in newton_test).
 TEST(NewtonCgRigidMotions, SolutionIndependentOfRigidMotionsOfTheStart) {
-  const Scene scene = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
-  PathEnergy e = make_energy(scene, 3);
-  const VectorXd start = e.linear_interpolation();
-  std::vector<Vertices> moved_shells = e.shells(start);
+  Plate p;
+  PathEnergy& e = p.energy;
+  std::vector<Vertices> shells = e.shells(p.start);
   Rng rng(21);
-  for (int k = 1; k < e.steps(); ++k) moved_shells[k] = random_rigid_motion(rng, 1.0)(moved_shells[k]);
-  const SolverOptions o = tight_options(e, start);
-  VectorXd x = start, y = e.unknowns(moved_shells);
+  for (int k = 1; k < e.steps(); ++k) shells[k] = random_rigid_motion(rng, 1.0)(shells[k]);
+  const SolverOptions o = p.options();
+  VectorXd x = p.start, y = e.unknowns(shells);
   const SolverSummary a = solve(e, o, x), b = solve_and_print("plate K=3, moved start", e, o, y);
   ASSERT_EQ(a.status, Status::kConverged) << a.message;
   ASSERT_EQ(b.status, Status::kConverged) << b.message;
@@ -403,74 +415,71 @@ TEST(NewtonCgPreconditioner, FewerCgIterationsThanTheBaselines) {
 // ---------------------------------------------------------------------------
 // 6. The solver interface
 
-class NewtonCgInterface : public ::testing::Test {
- protected:
-  Scene scene_ = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
-  PathEnergy energy_ = make_energy(scene_, 3);
-  VectorXd start_ = energy_.linear_interpolation();
-
-  SolverOptions options() const { return tight_options(energy_, start_); }
-};
-
-TEST_F(NewtonCgInterface, IterationLimitStopsWithTheIterate) {
+TEST(NewtonCgInterface, IterationLimitStopsWithTheIterate) {
+  Plate p;
   for (int limit : {0, 1, 3}) {
     SCOPED_TRACE(limit);
-    SolverOptions o = options();
+    SolverOptions o = p.options();
     o.max_iterations = limit;
-    VectorXd x = start_;
-    const SolverSummary s = solve(energy_, o, x);
+    VectorXd x = p.start;
+    const SolverSummary s = solve(p.energy, o, x);
     EXPECT_EQ(s.status, Status::kMaxIterations);
     EXPECT_EQ(s.iterations, limit);
     EXPECT_TRUE(counts_consistent(s, 2));
-    EXPECT_NEAR(s.path_energy, energy_.energy(x), 1e-13 * s.path_energy);
+    EXPECT_NEAR(s.path_energy, p.energy.energy(x), 1e-13 * s.path_energy);
     if (limit == 0) {
-      EXPECT_EQ(x, start_);
+      EXPECT_EQ(x, p.start);
     }
     if (limit == 3) {
-      EXPECT_LT(s.path_energy, energy_.energy(start_));
+      EXPECT_LT(s.path_energy, p.energy.energy(p.start));
     }
   }
 }
 
 // The callback sees every record and false stops after that iteration, with
 // the iterate of a solve limited to as many iterations.
-TEST_F(NewtonCgInterface, ProgressCallbackInterrupts) {
+TEST(NewtonCgInterface, ProgressCallbackInterrupts) {
+  Plate p;
   constexpr int kStopAt = 2;
   int calls = 0;
-  SolverOptions o = options();
+  SolverOptions o = p.options();
   o.progress = [&calls](const IterationRecord& r) {
     ++calls;
     return r.iteration < kStopAt;
   };
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
+  VectorXd x = p.start;
+  const SolverSummary s = solve(p.energy, o, x);
   EXPECT_EQ(s.status, Status::kInterrupted);
   EXPECT_EQ(s.iterations, kStopAt);
   EXPECT_EQ(calls, kStopAt + 1);
   EXPECT_TRUE(counts_consistent(s, 2));
-  SolverOptions limited = options();
+  SolverOptions limited = p.options();
   limited.max_iterations = kStopAt;
-  VectorXd y = start_;
-  const SolverSummary l = solve(energy_, limited, y);
+  VectorXd y = p.start;
+  const SolverSummary l = solve(p.energy, limited, y);
   EXPECT_EQ(l.status, Status::kMaxIterations);
   EXPECT_EQ(x, y);
 
   o.progress = [](const IterationRecord&) { return false; };
-  x = start_;
-  const SolverSummary at_start = solve(energy_, o, x);
+  x = p.start;
+  const SolverSummary at_start = solve(p.energy, o, x);
   EXPECT_EQ(at_start.status, Status::kInterrupted);
   EXPECT_EQ(at_start.iterations, 0);
-  EXPECT_EQ(x, start_);
+  EXPECT_EQ(x, p.start);
 }
 
-TEST_F(NewtonCgInterface, CollapsedStartThrows) {
-  std::vector<Vertices> shells = energy_.shells(start_);
-  const Faces& faces = energy_.topology().faces;
-  shells[1].row(faces(0, 1)) = shells[1].row(faces(0, 0));
-  VectorXd x = energy_.unknowns(shells);
-  const VectorXd before = x;
-  EXPECT_THROW(solve(energy_, options(), x), InputError);
-  EXPECT_EQ(x, before);
+// A vertex of a face of shell 2 moved to the midpoint of the opposite edge:
+// the triangle is degenerate (det A = 0), E = +inf.
+TEST(NewtonCgInterface, CollapsedStartThrows) {
+  Plate p;
+  std::vector<Vertices> shells = p.energy.shells(p.start);
+  const auto face = p.energy.topology().faces.row(5);
+  shells[2].row(face[0]) = 0.5 * (shells[2].row(face[1]) + shells[2].row(face[2]));
+  VectorXd x = p.energy.unknowns(shells);
+  ASSERT_FALSE(std::isfinite(p.energy.energy(x)));
+  const VectorXd degenerate = x;
+  EXPECT_THROW(solve(p.energy, p.options(), x), InputError);
+  EXPECT_EQ(x, degenerate);
 }
 
 // K = 1: no unknowns, converged at once.
@@ -485,20 +494,23 @@ TEST(NewtonCgSingleStep, NoUnknownsConvergeAtOnce) {
   EXPECT_EQ(s.iterations, 0);
 }
 
-// With tolerance 0 the solve can only end where the trust region shrinks to
-// round-off: line_search_failed, at the gradient's round-off floor.
+// With tolerance 0 the solve can only end where a rejected step no longer
+// changes x: line_search_failed, at the gradient's round-off floor.
 TEST(NewtonCgRoundOffFloor, ReportsFailureAtTheFloor) {
   PathEnergy e = make_energy(bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply"), 2);
   VectorXd x = e.linear_interpolation();
   SolverOptions o = tight_options(e, x);
   o.gradient_tolerance = 0.0;
-  const SolverSummary s = solve(e, o, x);
-  std::printf("%s after %d iterations (%s), |g| = %.3e\n", to_string(s.status).c_str(), s.iterations,
-              s.message.c_str(), s.gradient_norm);
-  EXPECT_EQ(s.status, Status::kLineSearchFailed) << s.message;
-  EXPECT_LT(s.iterations, 100);
+  const SolverSummary s = solve_and_print("plate K=2, tolerance 0", e, o, x);
+  ASSERT_EQ(s.status, Status::kLineSearchFailed) << s.message;
+  EXPECT_NE(s.message.find("round-off"), std::string::npos) << s.message;
   EXPECT_LE(s.gradient_norm, 1e-12);
   EXPECT_TRUE(decreases_monotonically(s));
+  // The last trial was rejected (its record repeats the one before), well before the iteration limit.
+  EXPECT_LT(s.iterations, 100);
+  ASSERT_GE(s.history.size(), 2u);
+  EXPECT_EQ(s.history.back().path_energy, s.history[s.history.size() - 2].path_energy);
+  EXPECT_EQ(s.history.back().gradient_norm, s.history[s.history.size() - 2].gradient_norm);
 }
 
 }  // namespace

@@ -49,9 +49,10 @@
 // Round-off. Near the minimiser the model decrease falls below the round-off
 // of E; when both it and |E(x) − E(x + s)| are below 1e-12 |E|, the actual
 // decrease is taken from the trapezoid rule −½ (∇E(x) + ∇E(x + s))ᵀs
-// (exact up to O(‖s‖³)) and the step must also reduce ‖∇E‖. When the
-// region has shrunk until a rejected step no longer changes x (max |s_i| <=
-// 1e-15 max |x_i|), no step decreases E or ‖∇E‖ any more: line_search_failed.
+// (exact up to O(‖s‖³)) and the step must also reduce ‖∇E‖. When a
+// rejected step is too small to change x (max |s_i| <= 1e-15 max |x_i|:
+// the region has shrunk that far, or ∇E is at its round-off floor), no step
+// decreases E or ‖∇E‖ any more: line_search_failed.
 //
 // Counts: krylov_iterations = CG iterations (one product with H each),
 // linear_solves = truncated CG solves (one per iteration), factorizations =
@@ -188,7 +189,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
       new_iterate = true;
     } else if (cg.step.lpNorm<Eigen::Infinity>() <= kStepRoundOff * x.lpNorm<Eigen::Infinity>()) {
       return monitor.finish(Status::kLineSearchFailed,
-                            "the trust region shrank to round-off: no step decreases E or the gradient norm " +
+                            "the rejected step is at the round-off of x: no step decreases E or the gradient norm " +
                                 format(gradient_norm) + " (the round-off floor; the tolerance is " +
                                 format(monitor.tolerance()) + ")",
                             energy, gradient_norm);
