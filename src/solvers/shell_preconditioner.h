@@ -2,10 +2,11 @@
 // The linear algebra of the newton-cg backend on the path Hessian, whose
 // unknowns are shell-major (x[3(f(k−1)+j)+c]: f free vertices per shell):
 // the product with the Hessian from its upper triangle, and the
-// preconditioner: block Jacobi over the interior shells (one sparse
-// Cholesky factor per shell's diagonal block), or the plain diagonal, the
-// baseline it is measured against; both combined with the projection that
-// removes each shell's rigid motions when there are no fixed vertices.
+// preconditioner: one sparse Cholesky factor per interior shell's diagonal
+// block, coupled in time (the default) or as block Jacobi, or the plain
+// diagonal, the baseline they are measured against; each combined with the
+// projection that removes each shell's rigid motions when there are no
+// fixed vertices.
 
 #include <Eigen/Core>
 #include <Eigen/SparseCholesky>
@@ -66,7 +67,7 @@ class ShellPreconditioner {
     std::vector<int> source;            // the path Hessian's value index of each entry
     std::unique_ptr<BlockFactor> factor;
     Eigen::VectorXd inverse_diagonal;   // kDiagonal
-    double shift = 0.0;                 // kShellBlocks: the last shift
+    double shift = 0.0;                 // the last shift (factor kinds)
     Eigen::MatrixXd rigid_modes;        // orthonormal columns (empty without projection)
   };
   bool update_block(Block& block, long& factorizations);
