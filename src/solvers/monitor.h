@@ -62,5 +62,6 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
 void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
 /// Empty if Ipopt accepts options.ipopt_options (names and values), else why not.
 std::string ipopt_options_error(const SolverOptions& options);
+void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
 
 }  // namespace shellnewton::detail
