@@ -65,6 +65,7 @@ add_library(shellnewton_lib SHARED
   src/linalg/sparse_cholesky.cpp
   src/solvers/monitor.cpp
   src/solvers/newton.cpp
+  src/solvers/kinsol.cpp
   src/solvers/solve.cpp
   src/io/output.cpp
 )

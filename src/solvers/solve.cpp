@@ -16,7 +16,7 @@ struct BackendEntry {
 constexpr BackendEntry kBackends[] = {
     {Backend::kNewton, "newton", detail::minimize_newton},
     {Backend::kNewtonCG, "newton-cg", nullptr},
-    {Backend::kKinsol, "kinsol", nullptr},
+    {Backend::kKinsol, "kinsol", detail::minimize_kinsol},
     {Backend::kIpopt, "ipopt", nullptr},
     {Backend::kDfp, "dfp", nullptr},
     {Backend::kLbfgs, "lbfgs", nullptr},

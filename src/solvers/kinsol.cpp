@@ -1,0 +1,516 @@
+// SUNDIALS KINSOL on ∇E = 0: Newton's method for the stationary points of
+// E with the exact Hessian as Jacobian and KINSOL's line search
+// (KIN_LINESEARCH, on ½‖∇E‖²). Two linear solvers (SolverOptions::
+// kinsol_linear_solver):
+//
+// direct: KLU (SUNLinSol_KLU) on the full symmetric Hessian. A root finder
+//   may use the indefinite Jacobian, and must: KINSOL's line search takes
+//   the direct solve as exact (slope −‖F‖² of ½‖F‖²), which holds for any
+//   nonsingular J but not for a Hessian shifted into positive definiteness
+//   (CHOLMOD), whose direction need not descend on ½‖F‖² at all. The exact
+//   Newton step is also what lets the backend land on (and report) saddles.
+//   The symbolic analysis is done once, later setups refactor numerically.
+// krylov: SPGMR, right-preconditioned, on exact Hessian–vector products
+//   (jtimes: the upper triangle assembled at the linearisation point, applied
+//   as a symmetric sparse product; no differencing). Preconditioner: CHOLMOD
+//   of the Hessian shifted into positive definiteness (τ, 4τ, 16τ, … as in
+//   the newton backend), refreshed only when the previous Newton system took
+//   more than kRefreshAfter Krylov iterations: near the solution the Hessian
+//   changes little and one factorisation serves several iterations.
+//
+// Rigid motions. With fewer than three fixed vertices E is invariant under a
+// rigid motion of every interior shell, and the Jacobian is singular at the
+// solution. Both variants use J = H + σI with the Levenberg shift
+// σ = c ‖∇E‖ / r (r: RMS radius of the start shell). The translations are
+// exact null vectors of H, the rotations' Rayleigh quotients are at most
+// about ‖∇E‖ / r in magnitude (H (ω×x) = ω×∇E), so σ lifts them off zero;
+// σ ∝ ‖∇E‖ keeps the convergence quadratic. The shift changes the path to
+// the root, never the root. c = 0.1 by measurement on the small scenes
+// (iterations plate K=3 direct/krylov, double square K=3 direct/krylov,
+// sphere K=2 direct/krylov): c = 2: 24/34/92/>100/4/5; 1: 23/24/73/89/4/5;
+// 0.1: 18/27/57/65/3/5; 0.01: near-singular systems (1031 residual
+// evaluations on the plate); 0: 37/49/56/56/3/5. With three or more fixed
+// vertices there are no rigid modes and σ = 0.
+//
+// Stopping. KINSOL's own tests are disabled (fnormtol is the smallest
+// positive double, scsteptol machine epsilon): our criterion ‖∇E‖₂ <=
+// tolerance decides. It is checked where KINSOL starts each nonlinear
+// iteration, in the Jacobian (direct) or preconditioner (krylov) setup, which
+// KINSetMaxSetupCalls(1) makes run at every iterate: there the Hessian is
+// assembled, the iteration recorded, and the solve stopped (by failing the
+// setup) when converged or interrupted. KINSOL's iteration limit is
+// max_iterations; the last iterate is recorded after KINSol returns.
+//
+// Collapsed triangles (E = +∞): the residual returns a recoverable error.
+// KINSOL then halves the full Newton step (at most 5 times); a collapse at a
+// later trial point of its line search is fatal to KINSOL (KIN_SYSFUNC_FAIL)
+// and reported as line_search_failed.
+//
+// Minimum or saddle. KINSOL's iterates need not decrease E (the message
+// reports how often E rose), and a root of ∇E may be a saddle. At a point
+// meeting the tolerance, CHOLMOD factorises H + δI, δ = σ + 1e-8 max|diag H|
+// (σ covers the rigid near-null modes); if that is not positive definite the
+// status is saddle, with the shift of the ladder δ, 4δ, 16δ, … that makes it
+// positive definite bracketing the smallest eigenvalue.
+
+#include <kinsol/kinsol.h>
+#include <kinsol/kinsol_ls.h>
+#include <nvector/nvector_serial.h>
+#include <sundials/sundials_context.h>
+#include <sunlinsol/sunlinsol_klu.h>
+#include <sunlinsol/sunlinsol_spgmr.h>
+#include <sunmatrix/sunmatrix_sparse.h>
+
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <cstdlib>
+#include <memory>
+#include <shellnewton/errors.h>
+#include <string>
+
+#include "linalg/sparse_cholesky.h"
+#include "solvers/monitor.h"
+
+namespace shellnewton::detail {
+namespace {
+
+constexpr int kKrylovDimension = 50;  // SPGMR's maxl (no restarts)
+constexpr int kRefreshAfter = 10;     // Krylov iterations of a solve beyond which the preconditioner is refactorised
+constexpr double kRigidShiftFactor = 0.1;  // c in σ = c ‖∇E‖ / r (see above)
+constexpr double kNegligibleShift = 1e-8;  // relative to max |diag H|
+constexpr int kMaxShiftIncreases = 40;
+constexpr double kEnergyRoundOff = 1e-13;  // relative: rises of E below this are round-off
+
+std::string format(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.3e", value);
+  return buffer;
+}
+
+Eigen::Map<Eigen::VectorXd> view(N_Vector v) { return {N_VGetArrayPointer(v), N_VGetLength(v)}; }
+
+// Owners of the SUNDIALS objects.
+struct ContextDeleter {
+  void operator()(SUNContext c) const { SUNContext_Free(&c); }
+};
+struct VectorDeleter {
+  void operator()(N_Vector v) const { N_VDestroy(v); }
+};
+struct MatrixDeleter {
+  void operator()(SUNMatrix m) const { SUNMatDestroy(m); }
+};
+struct SolverDeleter {
+  void operator()(SUNLinearSolver s) const { SUNLinSolFree(s); }
+};
+struct KinsolDeleter {
+  void operator()(void* memory) const { KINFree(&memory); }
+};
+using Context = std::unique_ptr<std::remove_pointer_t<SUNContext>, ContextDeleter>;
+using Vector = std::unique_ptr<std::remove_pointer_t<N_Vector>, VectorDeleter>;
+using Matrix = std::unique_ptr<std::remove_pointer_t<SUNMatrix>, MatrixDeleter>;
+using LinearSolver = std::unique_ptr<std::remove_pointer_t<SUNLinearSolver>, SolverDeleter>;
+using Kinsol = std::unique_ptr<void, KinsolDeleter>;
+
+// Factorises H + τI for the first τ of start, 4·start, 16·start, … (start >=
+// floor) that is positive definite; returns that τ, or −1 if none was found.
+double factorize_positive_definite(SolveMonitor& monitor, SparseCholesky& cholesky,
+                                   const Eigen::SparseMatrix<double>& hessian, double start, double floor) {
+  return monitor.linear_algebra([&] {
+    double shift = start;
+    for (int attempt = 0; attempt < kMaxShiftIncreases; ++attempt) {
+      monitor.count_factorization();
+      if (cholesky.factorize(hessian, shift)) return shift;
+      shift = std::max(4.0 * shift, floor);
+    }
+    return -1.0;
+  });
+}
+
+double negligible_shift(const Eigen::SparseMatrix<double>& hessian) {
+  return kNegligibleShift * std::max(hessian.diagonal().cwiseAbs().maxCoeff(), 1e-300);
+}
+
+// RMS distance of a shell's vertices from their centroid.
+double rms_radius(const Vertices& shell) {
+  return std::sqrt((shell.rowwise() - shell.colwise().mean()).rowwise().squaredNorm().mean());
+}
+
+class KinsolMinimizer {
+ public:
+  KinsolMinimizer(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x)
+      : monitor_(monitor), options_(options), x_(x), krylov_(options.kinsol_linear_solver == KinsolLinearSolver::kKrylov) {
+    const PathEnergy& path = monitor.path();
+    if (path.fixed_vertices().size() < 3) rigid_radius_ = rms_radius(path.shells(x).front());
+  }
+
+  void run();
+
+ private:
+  enum class Stop { kNone, kConverged, kInterrupted, kError };
+
+  // KINSOL's callbacks.
+  static int residual(N_Vector u, N_Vector f, void* self);
+  static int jacobian(N_Vector u, N_Vector, SUNMatrix J, void* self, N_Vector, N_Vector);
+  static int preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vector, void* self);
+  static int preconditioner_solve(N_Vector, N_Vector, N_Vector, N_Vector, N_Vector v, void* self);
+  static int hessian_times(N_Vector v, N_Vector Hv, N_Vector, booleantype*, void* self);
+  static void error_handler(int, const char*, const char*, char* message, void* self);
+  // The decorator around the SUNDIALS linear solver: counts and times
+  // factorisations, solves and Krylov iterations, keeps the Newton direction.
+  static SUNLinearSolver_Type inner_type(SUNLinearSolver s);
+  static int inner_initialize(SUNLinearSolver s);
+  static int inner_setup(SUNLinearSolver s, SUNMatrix A);
+  static int inner_solve(SUNLinearSolver s, SUNMatrix A, N_Vector x, N_Vector b, realtype tol);
+  static int inner_set_atimes(SUNLinearSolver s, void* data, SUNATimesFn atimes);
+  static int inner_set_preconditioner(SUNLinearSolver s, void* data, SUNPSetupFn setup, SUNPSolveFn solve);
+  static int inner_set_scaling(SUNLinearSolver s, N_Vector s1, N_Vector s2);
+  static int inner_iterations(SUNLinearSolver s);
+  static realtype inner_residual_norm(SUNLinearSolver s);
+  static sunindextype inner_last_flag(SUNLinearSolver s);
+  static int free_decorator(SUNLinearSolver s);
+  LinearSolver decorate(LinearSolver& inner);
+
+  bool start_iteration(const Eigen::VectorXd& u);
+  void accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad);
+  double rigid_shift(double gradient_norm) const {
+    return rigid_radius_ > 0 ? kRigidShiftFactor * gradient_norm / rigid_radius_ : 0.0;
+  }
+  void finish_at_the_end(int flag);
+  void finish_stationary();
+  std::string descent_report() const;
+
+  SolveMonitor& monitor_;
+  const SolverOptions& options_;
+  Eigen::VectorXd& x_;
+  const bool krylov_;
+  double rigid_radius_ = 0.0;  // > 0 when the rigid motions are free
+
+  // The last accepted iterate and the Newton direction from it.
+  Eigen::VectorXd iterate_, direction_;
+  double energy_ = 0.0, gradient_norm_ = 0.0;
+  int iteration_ = 0, energy_rises_ = 0;
+  long setups_ = 0;
+  Stop stop_ = Stop::kNone;
+  std::string error_;  // the reason of Stop::kError, or KINSOL's last message
+
+  // The last residual evaluation (KINSOL evaluates trial points only).
+  Eigen::VectorXd evaluated_x_, evaluated_grad_;
+  double evaluated_energy_ = 0.0;
+  bool collapsed_ = false;  // the last evaluation had E = +∞
+
+  // The linearisation at the current iterate.
+  Eigen::SparseMatrix<double> hessian_, full_;
+  double shift_ = 0.0;  // σ
+  int hessian_iteration_ = -1;
+
+  SparseCholesky preconditioner_;
+  bool preconditioner_analysed_ = false, preconditioner_ready_ = false;
+  int last_krylov_iterations_ = 0;
+
+  SUNLinearSolver inner_ = nullptr;
+};
+
+// ---------------------------------------------------------------------------
+// Callbacks
+
+int KinsolMinimizer::residual(N_Vector u, N_Vector f, void* self) {
+  auto& m = *static_cast<KinsolMinimizer*>(self);
+  m.evaluated_x_ = view(u);
+  m.evaluated_energy_ = m.monitor_.gradient(m.evaluated_x_, m.evaluated_grad_);
+  m.collapsed_ = !std::isfinite(m.evaluated_energy_);
+  if (m.collapsed_) return 1;  // recoverable: KINSOL shortens the step
+  view(f) = m.evaluated_grad_;
+  return 0;
+}
+
+// Where KINSOL starts a nonlinear iteration at u: assemble the Hessian,
+// record the iterate reached (all but the first setup), and decide whether
+// to go on. Returns false to stop KINSOL.
+bool KinsolMinimizer::start_iteration(const Eigen::VectorXd& u) {
+  Eigen::VectorXd grad;
+  const double energy = monitor_.hessian(u, hessian_, grad);
+  if (setups_++ > 0) accept(u, energy, grad);
+  hessian_iteration_ = iteration_;
+  if (stop_ != Stop::kNone) return false;
+  shift_ = rigid_shift(grad.norm());
+  return true;
+}
+
+void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad) {
+  // The line-search step t of u = iterate + t · direction (t also absorbs
+  // KINSOL's halvings and step-length cap). The iterates resolve t only to
+  // about ε‖u‖/‖direction‖: a full step within that of 1 is reported as 1.
+  const double length = std::max(direction_.norm(), 1e-300);
+  double step = (u - iterate_).dot(direction_) / (length * length);
+  if (std::abs(step - 1.0) <= 4 * DBL_EPSILON * u.norm() / length) step = 1.0;
+  iterate_ = u;
+  energy_rises_ += energy > energy_ + kEnergyRoundOff * std::abs(energy_);
+  energy_ = energy;
+  gradient_norm_ = grad.norm();
+  if (!monitor_.record(++iteration_, energy_, gradient_norm_, step, shift_))
+    stop_ = Stop::kInterrupted;
+  else if (gradient_norm_ <= monitor_.tolerance())
+    stop_ = Stop::kConverged;
+}
+
+int KinsolMinimizer::jacobian(N_Vector u, N_Vector, SUNMatrix J, void* self, N_Vector, N_Vector) {
+  auto& m = *static_cast<KinsolMinimizer*>(self);
+  if (!m.start_iteration(view(u))) return -1;
+  // KLU needs both triangles.
+  m.full_ = m.hessian_.selfadjointView<Eigen::Upper>();
+  for (Eigen::Index i = 0; i < m.full_.rows(); ++i) m.full_.coeffRef(i, i) += m.shift_;
+  std::copy_n(m.full_.outerIndexPtr(), m.full_.cols() + 1, SUNSparseMatrix_IndexPointers(J));
+  std::copy_n(m.full_.innerIndexPtr(), m.full_.nonZeros(), SUNSparseMatrix_IndexValues(J));
+  std::copy_n(m.full_.valuePtr(), m.full_.nonZeros(), SUNSparseMatrix_Data(J));
+  return 0;
+}
+
+int KinsolMinimizer::preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vector, void* self) {
+  auto& m = *static_cast<KinsolMinimizer*>(self);
+  if (!m.start_iteration(view(u))) return -1;
+  if (m.preconditioner_ready_ && m.last_krylov_iterations_ <= kRefreshAfter) return 0;
+  if (!m.preconditioner_analysed_) m.monitor_.linear_algebra([&] { m.preconditioner_.analyze(m.hessian_); });
+  m.preconditioner_analysed_ = true;
+  const double floor = negligible_shift(m.hessian_);
+  const double shift = factorize_positive_definite(m.monitor_, m.preconditioner_, m.hessian_, m.shift_, floor);
+  m.preconditioner_ready_ = shift >= 0;
+  if (!m.preconditioner_ready_) {
+    m.stop_ = Stop::kError;
+    m.error_ = "the preconditioner H + tau I could not be made positive definite";
+    return -1;
+  }
+  return 0;
+}
+
+int KinsolMinimizer::preconditioner_solve(N_Vector, N_Vector, N_Vector, N_Vector, N_Vector v, void* self) {
+  auto& m = *static_cast<KinsolMinimizer*>(self);
+  view(v) = m.preconditioner_.solve(view(v));
+  return 0;
+}
+
+int KinsolMinimizer::hessian_times(N_Vector v, N_Vector Hv, N_Vector, booleantype*, void* self) {
+  const auto& m = *static_cast<const KinsolMinimizer*>(self);
+  const auto in = view(v);
+  view(Hv) = m.hessian_.selfadjointView<Eigen::Upper>() * in + m.shift_ * in;
+  return 0;
+}
+
+void KinsolMinimizer::error_handler(int, const char*, const char* function, char* message, void* self) {
+  static_cast<KinsolMinimizer*>(self)->error_ = std::string(function) + ": " + message;
+}
+
+// ---------------------------------------------------------------------------
+// The linear-solver decorator
+
+KinsolMinimizer& owner(SUNLinearSolver s) { return *static_cast<KinsolMinimizer*>(s->content); }
+
+SUNLinearSolver_Type KinsolMinimizer::inner_type(SUNLinearSolver s) { return SUNLinSolGetType(owner(s).inner_); }
+int KinsolMinimizer::inner_initialize(SUNLinearSolver s) { return SUNLinSolInitialize(owner(s).inner_); }
+
+int KinsolMinimizer::inner_setup(SUNLinearSolver s, SUNMatrix A) {
+  KinsolMinimizer& m = owner(s);
+  if (m.krylov_) return SUNLinSolSetup(m.inner_, A);  // the preconditioner setup counts and times itself
+  m.monitor_.count_factorization();
+  return m.monitor_.linear_algebra([&] { return SUNLinSolSetup(m.inner_, A); });
+}
+
+int KinsolMinimizer::inner_solve(SUNLinearSolver s, SUNMatrix A, N_Vector x, N_Vector b, realtype tol) {
+  KinsolMinimizer& m = owner(s);
+  const int flag = m.monitor_.linear_algebra([&] { return SUNLinSolSolve(m.inner_, A, x, b, tol); });
+  m.monitor_.count_linear_solve();
+  m.last_krylov_iterations_ = SUNLinSolNumIters(m.inner_);
+  m.monitor_.summary().krylov_iterations += m.last_krylov_iterations_;
+  m.direction_ = view(x);
+  return flag;
+}
+
+int KinsolMinimizer::inner_set_atimes(SUNLinearSolver s, void* data, SUNATimesFn atimes) {
+  return SUNLinSolSetATimes(owner(s).inner_, data, atimes);
+}
+int KinsolMinimizer::inner_set_preconditioner(SUNLinearSolver s, void* data, SUNPSetupFn setup, SUNPSolveFn solve) {
+  return SUNLinSolSetPreconditioner(owner(s).inner_, data, setup, solve);
+}
+int KinsolMinimizer::inner_set_scaling(SUNLinearSolver s, N_Vector s1, N_Vector s2) {
+  return SUNLinSolSetScalingVectors(owner(s).inner_, s1, s2);
+}
+int KinsolMinimizer::inner_iterations(SUNLinearSolver s) { return SUNLinSolNumIters(owner(s).inner_); }
+realtype KinsolMinimizer::inner_residual_norm(SUNLinearSolver s) { return SUNLinSolResNorm(owner(s).inner_); }
+sunindextype KinsolMinimizer::inner_last_flag(SUNLinearSolver s) { return SUNLinSolLastFlag(owner(s).inner_); }
+int KinsolMinimizer::free_decorator(SUNLinearSolver s) {
+  SUNLinSolFreeEmpty(s);
+  return 0;
+}
+
+LinearSolver KinsolMinimizer::decorate(LinearSolver& inner) {
+  inner_ = inner.get();
+  SUNLinearSolver s = SUNLinSolNewEmpty(inner_->sunctx);
+  if (!s) throw InternalError("SUNLinSolNewEmpty failed");
+  s->content = this;
+  s->ops->gettype = inner_type;
+  s->ops->initialize = inner_initialize;
+  s->ops->setup = inner_setup;
+  s->ops->solve = inner_solve;
+  s->ops->lastflag = inner_last_flag;
+  s->ops->free = free_decorator;
+  // Only what the inner solver has: KINSOL reads the iterative interface from these.
+  if (inner_->ops->setatimes) s->ops->setatimes = inner_set_atimes;
+  if (inner_->ops->setpreconditioner) s->ops->setpreconditioner = inner_set_preconditioner;
+  if (inner_->ops->setscalingvectors) s->ops->setscalingvectors = inner_set_scaling;
+  if (inner_->ops->numiters) s->ops->numiters = inner_iterations;
+  if (inner_->ops->resnorm) s->ops->resnorm = inner_residual_norm;
+  return LinearSolver(s);
+}
+
+// ---------------------------------------------------------------------------
+// The solve
+
+void check(int flag, const char* call) {
+  if (flag < 0) throw InternalError(std::string(call) + " failed with flag " + std::to_string(flag));
+}
+
+void KinsolMinimizer::run() {
+  Eigen::VectorXd grad;
+  energy_ = monitor_.gradient(x_, grad);
+  if (!std::isfinite(energy_)) throw InputError("the start path has a collapsed triangle (E = +inf)");
+  gradient_norm_ = grad.norm();
+  iterate_ = x_;
+  if (!monitor_.record(0, energy_, gradient_norm_, 0.0))
+    return monitor_.finish(Status::kInterrupted, "interrupted at the start", energy_, gradient_norm_);
+  if (gradient_norm_ <= monitor_.tolerance()) return finish_stationary();
+  if (options_.max_iterations == 0)
+    return monitor_.finish(Status::kMaxIterations, "stopped after 0 iterations with gradient norm " + format(gradient_norm_),
+                           energy_, gradient_norm_);
+
+  SUNContext raw_context = nullptr;
+  check(SUNContext_Create(nullptr, &raw_context), "SUNContext_Create");
+  const Context context(raw_context);
+  const sunindextype n = x_.size();
+  const Vector u(N_VMake_Serial(n, x_.data(), raw_context)), scale(N_VNew_Serial(n, raw_context));
+  N_VConst(1.0, scale.get());
+  const Kinsol kinsol(KINCreate(raw_context));
+  if (!u || !scale || !kinsol) throw InternalError("could not allocate the KINSOL objects");
+  void* mem = kinsol.get();
+  check(KINInit(mem, residual, u.get()), "KINInit");
+  check(KINSetUserData(mem, this), "KINSetUserData");
+  check(KINSetErrHandlerFn(mem, error_handler, this), "KINSetErrHandlerFn");
+  check(KINSetNumMaxIters(mem, options_.max_iterations), "KINSetNumMaxIters");
+  check(KINSetMaxSetupCalls(mem, 1), "KINSetMaxSetupCalls");  // a fresh Jacobian at every iterate
+  check(KINSetFuncNormTol(mem, DBL_MIN), "KINSetFuncNormTol");
+  check(KINSetScaledStepTol(mem, DBL_EPSILON), "KINSetScaledStepTol");
+
+  Matrix matrix;
+  LinearSolver inner;
+  if (krylov_) {
+    inner.reset(SUNLinSol_SPGMR(u.get(), SUN_PREC_RIGHT, kKrylovDimension, raw_context));
+  } else {
+    const Eigen::SparseMatrix<double>& pattern = monitor_.path().hessian_pattern();
+    const sunindextype nonzeros = 2 * pattern.nonZeros() - n;  // both triangles, the diagonal once
+    matrix.reset(SUNSparseMatrix(n, n, nonzeros, CSC_MAT, raw_context));
+    if (matrix) inner.reset(SUNLinSol_KLU(u.get(), matrix.get(), raw_context));
+  }
+  if (!inner) throw InternalError("could not create the SUNDIALS linear solver");
+  const LinearSolver solver = decorate(inner);
+  check(KINSetLinearSolver(mem, solver.get(), matrix.get()), "KINSetLinearSolver");
+  if (krylov_) {
+    check(KINSetPreconditioner(mem, preconditioner_setup, preconditioner_solve), "KINSetPreconditioner");
+    check(KINSetJacTimesVecFn(mem, hessian_times), "KINSetJacTimesVecFn");
+  } else {
+    check(KINSetJacFn(mem, jacobian), "KINSetJacFn");
+  }
+
+  const int flag = KINSol(mem, u.get(), KIN_LINESEARCH, scale.get(), scale.get());
+  finish_at_the_end(flag);
+}
+
+std::string flag_name(int flag) {
+  char* name = KINGetReturnFlagName(flag);
+  std::string s = name;
+  std::free(name);
+  return s;
+}
+
+void KinsolMinimizer::finish_at_the_end(int flag) {
+  // x_ holds KINSOL's last iterate: record it unless the setup already did.
+  if (stop_ == Stop::kNone && x_ != iterate_) {
+    Eigen::VectorXd grad = evaluated_grad_;
+    double energy = evaluated_energy_;
+    if (x_ != evaluated_x_ || collapsed_) energy = monitor_.gradient(x_, grad);
+    accept(x_, energy, grad);
+  }
+  const std::string end = "gradient norm " + format(gradient_norm_) + " (tolerance " + format(monitor_.tolerance()) + ")";
+  if (stop_ == Stop::kInterrupted)
+    return monitor_.finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration_), energy_,
+                           gradient_norm_);
+  if (stop_ == Stop::kConverged) return finish_stationary();
+  if (stop_ == Stop::kError) return monitor_.finish(Status::kError, error_, energy_, gradient_norm_);
+  const std::string name = flag_name(flag);
+  switch (flag) {
+    case KIN_MAXITER_REACHED:
+      return monitor_.finish(Status::kMaxIterations,
+                             name + ": stopped after " + std::to_string(iteration_) + " iterations with " + end,
+                             energy_, gradient_norm_);
+    case KIN_SUCCESS:
+    case KIN_INITIAL_GUESS_OK:
+    case KIN_STEP_LT_STPTOL:
+    case KIN_LINESEARCH_NONCONV:
+    case KIN_LINESEARCH_BCFAIL:
+    case KIN_MXNEWT_5X_EXCEEDED:
+      return monitor_.finish(Status::kLineSearchFailed,
+                             name + ": KINSOL's line search on |grad E|^2 made no more progress at " + end, energy_,
+                             gradient_norm_);
+    case KIN_SYSFUNC_FAIL:
+    case KIN_REPTD_SYSFUNC_ERR:
+      if (collapsed_)
+        return monitor_.finish(Status::kLineSearchFailed,
+                               name + ": a line-search trial point collapsed a triangle (E = +inf) at " + end, energy_,
+                               gradient_norm_);
+      break;
+    default:
+      break;
+  }
+  monitor_.finish(Status::kError, name + ": " + (error_.empty() ? "KINSOL failed" : error_), energy_, gradient_norm_);
+}
+
+std::string KinsolMinimizer::descent_report() const {
+  if (iteration_ == 0) return "";
+  if (energy_rises_ == 0) return "; E decreased in every iteration";
+  return "; E rose in " + std::to_string(energy_rises_) + " of " + std::to_string(iteration_) + " iterations";
+}
+
+// The iterate meets the tolerance: a minimum, or a saddle if the Hessian
+// (beyond its rigid near-null modes) is not positive semidefinite.
+void KinsolMinimizer::finish_stationary() {
+  const std::string stationary =
+      "gradient norm " + format(gradient_norm_) + " <= tolerance " + format(monitor_.tolerance());
+  if (x_.size() == 0) return monitor_.finish(Status::kConverged, stationary, energy_, gradient_norm_);
+  if (hessian_iteration_ != iteration_) {
+    Eigen::VectorXd grad;
+    monitor_.hessian(x_, hessian_, grad);
+  }
+  SparseCholesky cholesky;
+  monitor_.linear_algebra([&] { cholesky.analyze(hessian_); });
+  const double floor = negligible_shift(hessian_);
+  const double delta = rigid_shift(gradient_norm_) + floor;
+  const double shift = factorize_positive_definite(monitor_, cholesky, hessian_, delta, floor);
+  if (shift == delta)
+    return monitor_.finish(Status::kConverged,
+                           stationary + "; a minimum: H + " + format(delta) + " I is positive definite" +
+                               descent_report(),
+                           energy_, gradient_norm_);
+  const std::string estimate = shift > 0 ? "H + tau I is positive definite from tau = " + format(shift) +
+                                               ", not from tau / 4 (smallest eigenvalue in (-tau, -tau / 4])"
+                                         : "H + tau I is not positive definite for any tau tried";
+  monitor_.finish(Status::kSaddle,
+                  stationary + " but not a minimum: H + " + format(delta) + " I is indefinite, " + estimate +
+                      descent_report(),
+                  energy_, gradient_norm_);
+}
+
+}  // namespace
+
+void minimize_kinsol(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x) {
+  KinsolMinimizer(monitor, options, x).run();
+}
+
+}  // namespace shellnewton::detail

@@ -1,0 +1,357 @@
+// The kinsol backend (src/solvers/kinsol.cpp) through solve(), in both
+// variants (direct: KLU; krylov: SPGMR with a CHOLMOD preconditioner): on
+// the small scenes it reaches a tight tolerance and agrees with the newton
+// backend; at a stationary point that is not a minimum it reports saddle;
+// the iteration limit and the progress callback.
+//
+// Every solve runs on one thread (ctest runs two test processes at once).
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <ostream>
+#include <shellnewton/errors.h>
+#include <shellnewton/mesh.h>
+#include <shellnewton/path_energy.h>
+#include <shellnewton/solver.h>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "solver_support.h"
+
+namespace shellnewton {
+
+inline void PrintTo(KinsolLinearSolver solver, std::ostream* os) { *os << to_string(solver); }
+
+namespace {
+
+using namespace test_support;
+using test_support::MatrixXd;
+using test_support::VectorXd;
+
+constexpr double kRelativeTolerance = 1e-9;  // of ‖∇E₀‖, as in newton_test
+constexpr int kMaxIterations = 100;
+constexpr KinsolLinearSolver kVariants[] = {KinsolLinearSolver::kDirect, KinsolLinearSolver::kKrylov};
+
+SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend backend,
+                            KinsolLinearSolver variant = KinsolLinearSolver::kDirect) {
+  SolverOptions o;
+  o.backend = backend;
+  o.kinsol_linear_solver = variant;
+  o.gradient_tolerance = kRelativeTolerance * gradient_norm(e, start);
+  o.max_iterations = kMaxIterations;
+  o.threads = 1;
+  return o;
+}
+
+// The summary agrees with its history, and the counts with the algorithm:
+// per iteration one Hessian and one Newton system; the direct variant
+// factorises once per system, the krylov one at most once and iterates.
+::testing::AssertionResult counts_consistent(const SolverSummary& s, KinsolLinearSolver variant) {
+  std::ostringstream why;
+  const long n = s.iterations;
+  if (s.history.size() != static_cast<std::size_t>(n + 1)) why << " history has " << s.history.size() << " records;";
+  for (std::size_t k = 0; k < s.history.size(); ++k) {
+    const IterationRecord& r = s.history[k];
+    if (r.iteration != static_cast<int>(k)) why << " record " << k << " is iteration " << r.iteration << ";";
+    if (k == 0 ? r.step_length != 0.0 : !(r.step_length > 0.0 && r.step_length <= 1.0 + 1e-9))
+      why << " step " << r.step_length << " at " << k << ";";
+    if (!(r.regularization >= 0.0)) why << " shift " << r.regularization << " at " << k << ";";
+  }
+  // +1: the inertia check at a stationary end point.
+  if (s.hessian_evaluations < n || s.hessian_evaluations > n + 1) why << " " << s.hessian_evaluations << " Hessians;";
+  if (s.linear_solves != n) why << " " << s.linear_solves << " Newton systems;";
+  if (variant == KinsolLinearSolver::kDirect) {
+    if (s.factorizations < n) why << " " << s.factorizations << " factorisations;";
+    if (s.krylov_iterations != 0) why << " " << s.krylov_iterations << " Krylov iterations;";
+  } else {
+    if (n > 0 && s.factorizations < 1) why << " no preconditioner factorisation;";
+    if (s.krylov_iterations < n) why << " " << s.krylov_iterations << " Krylov iterations;";
+  }
+  if (s.gradient_evaluations < n + 1) why << " " << s.gradient_evaluations << " gradients;";
+  if (!s.history.empty() &&
+      (s.path_energy != s.history.back().path_energy || s.gradient_norm != s.history.back().gradient_norm))
+    why << " end state differs from the last record;";
+  const Timings& t = s.timings;
+  if (!(t.assembly + t.factorization + t.line_search <= t.total * (1 + 1e-9) + 1e-6)) why << " timings do not add up;";
+  if (why.str().empty()) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "after " << n << " iterations:" << why.str();
+}
+
+// ---------------------------------------------------------------------------
+// 1. The small scenes: tight tolerance, agreement with newton
+
+struct NewtonReference {
+  SolverSummary summary;
+  std::vector<Vertices> shells;
+};
+
+// Newton's minimiser from the linear interpolation, computed once per scene.
+const NewtonReference& newton_reference(const SmallScene& c) {
+  static std::map<std::string, NewtonReference> cache;
+  auto found = cache.find(c.label);
+  if (found != cache.end()) return found->second;
+  PathEnergy e = make_energy(c.scene, c.steps);
+  VectorXd x = e.linear_interpolation();
+  NewtonReference r;
+  r.summary = solve(e, tight_options(e, x, Backend::kNewton), x);
+  r.shells = e.shells(x);
+  return cache.emplace(c.label, std::move(r)).first->second;
+}
+
+struct SmallCase {
+  int scene = 0;
+  KinsolLinearSolver variant = KinsolLinearSolver::kDirect;
+};
+
+void PrintTo(const SmallCase& c, std::ostream* os) {
+  *os << small_scenes()[static_cast<std::size_t>(c.scene)].label << "_" << to_string(c.variant);
+}
+
+class KinsolSmallScenes : public ::testing::TestWithParam<SmallCase> {};
+
+TEST_P(KinsolSmallScenes, ReachesTheToleranceAndAgreesWithNewton) {
+  const SmallScene c = small_scenes()[static_cast<std::size_t>(GetParam().scene)];
+  const KinsolLinearSolver variant = GetParam().variant;
+  const NewtonReference& newton = newton_reference(c);
+  ASSERT_EQ(newton.summary.status, Status::kConverged) << newton.summary.message;
+
+  PathEnergy e = make_energy(c.scene, c.steps);
+  VectorXd x = e.linear_interpolation();
+  const SolverOptions o = tight_options(e, x, Backend::kKinsol, variant);
+  const SolverSummary s = solve_and_print(c.label + " " + to_string(variant), e, o, x);
+  std::printf("kinsol %s: %d iterations, %ld Newton systems, %ld factorisations, %ld Krylov iterations, %ld gradients"
+              "; newton: %d iterations\n",
+              to_string(variant).c_str(), s.iterations, s.linear_solves, s.factorizations, s.krylov_iterations,
+              s.gradient_evaluations, newton.summary.iterations);
+
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  EXPECT_EQ(s.backend, Backend::kKinsol);
+  EXPECT_LE(s.gradient_norm, o.gradient_tolerance);
+  EXPECT_NE(s.message.find("a minimum"), std::string::npos) << s.message;
+  EXPECT_TRUE(counts_consistent(s, variant));
+  // x holds the reported solution.
+  EXPECT_NEAR(e.energy(x), s.path_energy, 1e-13 * s.path_energy);
+  EXPECT_NEAR(gradient_norm(e, x), s.gradient_norm, 1e-12 * s.initial_gradient_norm);
+
+  const double difference = std::abs(s.path_energy - newton.summary.path_energy) / newton.summary.path_energy;
+  std::printf("E kinsol %.15g, newton %.15g: relative difference %.2e\n", s.path_energy, newton.summary.path_energy,
+              difference);
+  EXPECT_LE(difference, 1e-8);
+  const std::vector<Vertices> shells = e.shells(x);
+  for (std::size_t k = 1; k + 1 < shells.size(); ++k) {
+    const double distance = aligned_distance(shells[k], newton.shells[k]);
+    std::printf("shell %zu: %.2e from newton's after rigid alignment\n", k, distance);
+    EXPECT_LE(distance, 1e-6) << "shell " << k;
+  }
+}
+
+std::vector<SmallCase> small_cases() {
+  std::vector<SmallCase> cases;
+  for (int scene = 0; scene < static_cast<int>(small_scenes().size()); ++scene)
+    for (KinsolLinearSolver variant : kVariants) cases.push_back({scene, variant});
+  return cases;
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, KinsolSmallScenes, ::testing::ValuesIn(small_cases()));
+
+// ---------------------------------------------------------------------------
+// 2. A saddle
+//
+// The flat plate and the same plate turned by 90° in its plane, the boundary
+// fixed (K = 2): the fixed boundary of the middle shell is the chord of the
+// turn, the plate shrunk by cos 45° ≈ 0.71, while the interior would keep
+// its size (both ends are isometric to the plate), so it would rather buckle
+// out of the plane. Both ends lie in z = 0 and the energy is even in z, so
+// from the flat start every iterate stays flat: the flat stationary point
+// is a saddle.
+
+Scene turned_plate() {
+  const Mesh plate = test_support::load_mesh("plate/plate121.ply");
+  Vertices turned = plate.vertices;
+  turned.col(0) = 1.0 - plate.vertices.col(1).array();
+  turned.col(1) = plate.vertices.col(0);
+  Scene s{"plate -> turned by 90 degrees", build_topology(plate.faces, static_cast<int>(plate.vertices.rows()), "plate"),
+          plate.vertices, turned, {}};
+  for (int v = 0; v < static_cast<int>(plate.vertices.rows()); ++v) {
+    const double x = plate.vertices(v, 0), y = plate.vertices(v, 1);
+    if (x == 0.0 || x == 1.0 || y == 0.0 || y == 1.0) s.fixed.push_back(v);
+  }
+  return s;
+}
+
+// The linear interpolation is itself stationary (by the plate's symmetry):
+// start from it with the free vertices moved in the plane only, by a
+// Gaussian of 5% of the mean edge.
+VectorXd flat_start(const PathEnergy& e, const Scene& scene) {
+  test_support::Rng rng(7);
+  const double edge = test_support::mean_edge_length(scene.topology, scene.start);
+  VectorXd x = e.linear_interpolation(), noise = test_support::random_vector(rng, x.size(), 0.05 * edge);
+  for (Eigen::Index i = 2; i < x.size(); i += 3) noise[i] = 0.0;
+  return x + noise;
+}
+
+// The eigenvalues of the dense Hessian, ascending (small problems only).
+VectorXd hessian_eigenvalues(const PathEnergy& e, const VectorXd& x) {
+  Eigen::SparseMatrix<double> upper;
+  EXPECT_TRUE(std::isfinite(e.hessian(x, upper)));
+  const MatrixXd dense = MatrixXd(Eigen::SparseMatrix<double>(upper.selfadjointView<Eigen::Upper>()));
+  return Eigen::SelfAdjointEigenSolver<MatrixXd>(dense, Eigen::EigenvaluesOnly).eigenvalues();
+}
+
+double max_abs_z(const PathEnergy& e, const VectorXd& x) {
+  double z = 0.0;
+  for (const Vertices& shell : e.shells(x)) z = std::max(z, shell.col(2).cwiseAbs().maxCoeff());
+  return z;
+}
+
+class KinsolSaddle : public ::testing::TestWithParam<KinsolLinearSolver> {};
+
+TEST_P(KinsolSaddle, FlatStationaryPointOfABucklingPlateIsASaddle) {
+  const Scene scene = turned_plate();
+  PathEnergy e = make_energy(scene, 2);
+  const VectorXd start = flat_start(e, scene);
+  VectorXd x = start;
+  ASSERT_EQ(max_abs_z(e, x), 0.0);
+  const SolverSummary s =
+      solve_and_print("turned plate, kinsol " + to_string(GetParam()), e, tight_options(e, x, Backend::kKinsol, GetParam()), x);
+  ASSERT_EQ(s.status, Status::kSaddle) << s.message;
+  EXPECT_LE(s.gradient_norm, s.gradient_tolerance);
+  EXPECT_NE(s.message.find("not a minimum"), std::string::npos) << s.message;
+  EXPECT_TRUE(counts_consistent(s, GetParam()));
+  EXPECT_EQ(max_abs_z(e, x), 0.0) << "the iterates left the plane z = 0";
+
+  // The inertia: negative eigenvalues well beyond round-off (there are no
+  // rigid modes with the boundary fixed).
+  const VectorXd eigenvalues = hessian_eigenvalues(e, x);
+  int negative = 0;
+  for (double value : eigenvalues) negative += value < -1e-6 * eigenvalues.cwiseAbs().maxCoeff();
+  std::printf("smallest eigenvalues %.3e %.3e %.3e, largest %.3e: %d negative\n", eigenvalues[0], eigenvalues[1],
+              eigenvalues[2], eigenvalues[eigenvalues.size() - 1], negative);
+  EXPECT_GE(negative, 1);
+
+  // Newton from the same start: the symmetry holds every descent method on
+  // the plane too (it never reaches the tolerance there, the saddle's
+  // indefinite Hessian slowing it down, but it stays flat).
+  VectorXd same = start;
+  const SolverSummary m = solve(e, tight_options(e, same, Backend::kNewton), same);
+  std::printf("newton from the same start: %s after %d iterations, E %.15g, |z| up to %.3g\n",
+              to_string(m.status).c_str(), m.iterations, m.path_energy, max_abs_z(e, same));
+  EXPECT_EQ(max_abs_z(e, same), 0.0);
+
+  // Break the plane by a bump of 1e-6 in the middle shell: newton descends to
+  // a buckled path of much lower energy, a minimum; kinsol, an exact Newton
+  // iteration on ∇E = 0, is drawn back to the nearby saddle.
+  const std::vector<Vertices> flat = e.shells(start);
+  std::vector<Vertices> bumped = flat;
+  for (Eigen::Index v = 0; v < bumped[1].rows(); ++v)
+    bumped[1](v, 2) = 1e-6 * std::sin(kPi * flat[0](v, 0)) * std::sin(kPi * flat[0](v, 1));
+  const VectorXd bumped_start = e.unknowns(bumped);
+  VectorXd y = bumped_start;
+  const SolverSummary n = solve(e, tight_options(e, y, Backend::kNewton), y);
+  ASSERT_EQ(n.status, Status::kConverged) << n.message;
+  std::printf("bumped start: newton %s after %d iterations, E %.15g, |z| up to %.3g\n", to_string(n.status).c_str(),
+              n.iterations, n.path_energy, max_abs_z(e, y));
+  EXPECT_LT(n.path_energy, 0.5 * s.path_energy);
+  EXPECT_GT(hessian_eigenvalues(e, y)[0], 0.0);
+  VectorXd z = bumped_start;
+  const SolverSummary k = solve(e, tight_options(e, z, Backend::kKinsol, GetParam()), z);
+  std::printf("bumped start: kinsol %s after %d iterations, E %.15g, |z| up to %.3g\n", to_string(k.status).c_str(),
+              k.iterations, k.path_energy, max_abs_z(e, z));
+  EXPECT_EQ(k.status, Status::kSaddle) << k.message;
+  EXPECT_NEAR(k.path_energy, s.path_energy, 1e-10 * s.path_energy);
+}
+
+INSTANTIATE_TEST_SUITE_P(Variants, KinsolSaddle, ::testing::ValuesIn(kVariants));
+
+// ---------------------------------------------------------------------------
+// 3. The iteration limit and the progress callback
+
+class KinsolInterface : public ::testing::TestWithParam<KinsolLinearSolver> {
+ protected:
+  Scene scene_ = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  PathEnergy energy_ = make_energy(scene_, 3);
+  VectorXd start_ = energy_.linear_interpolation();
+
+  SolverOptions options() const { return tight_options(energy_, start_, Backend::kKinsol, GetParam()); }
+};
+
+TEST_P(KinsolInterface, IterationLimitStopsWithTheIterate) {
+  SolverOptions o = options();
+  o.max_iterations = 2;
+  VectorXd x = start_;
+  const SolverSummary s = solve_and_print("plate K=3, 2 iterations", energy_, o, x);
+  EXPECT_EQ(s.status, Status::kMaxIterations) << s.message;
+  EXPECT_NE(s.message.find("KIN_MAXITER_REACHED"), std::string::npos) << s.message;
+  EXPECT_EQ(s.iterations, 2);
+  EXPECT_TRUE(counts_consistent(s, GetParam()));
+  EXPECT_NE(x, start_);
+  EXPECT_NEAR(s.path_energy, energy_.energy(x), 1e-13 * s.path_energy);
+  EXPECT_NEAR(s.gradient_norm, gradient_norm(energy_, x), 1e-12 * s.gradient_norm);
+}
+
+TEST_P(KinsolInterface, ZeroIterationsLeaveTheStart) {
+  SolverOptions o = options();
+  o.max_iterations = 0;
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_EQ(s.status, Status::kMaxIterations);
+  EXPECT_EQ(s.iterations, 0);
+  EXPECT_EQ(s.hessian_evaluations, 0);
+  EXPECT_EQ(x, start_);
+}
+
+// False from the callback stops after that iteration, with the iterate a
+// solve limited to that many iterations reaches.
+TEST_P(KinsolInterface, ProgressCallbackInterruptsAfterThatIteration) {
+  constexpr int kStopAt = 2;
+  std::vector<IterationRecord> seen;
+  SolverOptions o = options();
+  o.progress = [&seen](const IterationRecord& r) {
+    seen.push_back(r);
+    return r.iteration < kStopAt;
+  };
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_EQ(s.status, Status::kInterrupted) << s.message;
+  EXPECT_EQ(s.iterations, kStopAt);
+  EXPECT_TRUE(counts_consistent(s, GetParam()));
+  ASSERT_EQ(seen.size(), s.history.size());
+  SolverOptions limited = options();
+  limited.max_iterations = kStopAt;
+  VectorXd y = start_;
+  const SolverSummary l = solve(energy_, limited, y);
+  EXPECT_EQ(l.status, Status::kMaxIterations);
+  EXPECT_LE((x - y).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_EQ(s.path_energy, l.path_energy);
+}
+
+TEST_P(KinsolInterface, ProgressCallbackInterruptsAtTheStart) {
+  SolverOptions o = options();
+  o.progress = [](const IterationRecord&) { return false; };
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_EQ(s.status, Status::kInterrupted);
+  EXPECT_EQ(s.iterations, 0);
+  EXPECT_EQ(s.hessian_evaluations, 0);
+  EXPECT_EQ(x, start_);
+}
+
+TEST_P(KinsolInterface, CollapsedStartThrows) {
+  std::vector<Vertices> shells = energy_.shells(start_);
+  const Faces& faces = energy_.topology().faces;
+  shells[1].row(faces(0, 1)) = shells[1].row(faces(0, 0));
+  VectorXd x = energy_.unknowns(shells);
+  const VectorXd before = x;
+  EXPECT_THROW(solve(energy_, options(), x), InputError);
+  EXPECT_EQ(x, before);
+}
+
+INSTANTIATE_TEST_SUITE_P(Variants, KinsolInterface, ::testing::ValuesIn(kVariants));
+
+}  // namespace
+}  // namespace shellnewton
