@@ -3,13 +3,18 @@
 // (KIN_LINESEARCH, on ½‖∇E‖²). Two linear solvers (SolverOptions::
 // kinsol_linear_solver):
 //
-// direct: KLU (SUNLinSol_KLU) on the full symmetric Hessian. A root finder
-//   may use the indefinite Jacobian, and must: KINSOL's line search takes
-//   the direct solve as exact (slope −‖F‖² of ½‖F‖²), which holds for any
-//   nonsingular J but not for a Hessian shifted into positive definiteness
-//   (CHOLMOD), whose direction need not descend on ½‖F‖² at all. The exact
-//   Newton step is also what lets the backend land on (and report) saddles.
-//   The symbolic analysis is done once, later setups refactor numerically.
+// direct: a custom SUNLinearSolver that solves J p = −F exactly: CHOLMOD's
+//   supernodal LLᵀ of J when J is positive definite, else a simplicial LDLᵀ
+//   (Eigen, no pivoting; a zero pivot is reported as an error) of the same,
+//   indefinite J. A root finder may use the indefinite Jacobian, and must:
+//   KINSOL's line search takes a direct solve as exact (slope −‖F‖² of
+//   ½‖F‖²), which holds for any nonsingular J but not for a Hessian shifted
+//   into positive definiteness, whose direction need not descend on ½‖F‖²
+//   at all. The exact Newton step is also what lets the backend land on (and
+//   report) saddles. Both factorisations are analysed once. KLU
+//   (SUNLinSol_KLU, default ordering) on the full Hessian was measured on
+//   the finger (32739 unknowns): its first factorisation had not finished
+//   after 4 CPU minutes and 1.9 GB, where CHOLMOD takes ~0.7 s.
 // krylov: SPGMR, right-preconditioned, on exact Hessian–vector products
 //   (jtimes: the upper triangle assembled at the linearisation point, applied
 //   as a symmetric sparse product; no differencing). Preconditioner: CHOLMOD
@@ -57,10 +62,10 @@
 #include <kinsol/kinsol_ls.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
-#include <sunlinsol/sunlinsol_klu.h>
 #include <sunlinsol/sunlinsol_spgmr.h>
 #include <sunmatrix/sunmatrix_sparse.h>
 
+#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
@@ -151,13 +156,14 @@ class KinsolMinimizer {
 
   // KINSOL's callbacks.
   static int residual(N_Vector u, N_Vector f, void* self);
-  static int jacobian(N_Vector u, N_Vector, SUNMatrix J, void* self, N_Vector, N_Vector);
+  static int jacobian(N_Vector u, N_Vector, SUNMatrix, void* self, N_Vector, N_Vector);
   static int preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vector, void* self);
   static int preconditioner_solve(N_Vector, N_Vector, N_Vector, N_Vector, N_Vector v, void* self);
   static int hessian_times(N_Vector v, N_Vector Hv, N_Vector, booleantype*, void* self);
   static void error_handler(int, const char*, const char*, char* message, void* self);
-  // The decorator around the SUNDIALS linear solver: counts and times
-  // factorisations, solves and Krylov iterations, keeps the Newton direction.
+  // Our SUNLinearSolver: the direct factorisations, or a decorator around
+  // SPGMR. Counts and times factorisations, solves and Krylov iterations,
+  // and keeps the Newton direction.
   static SUNLinearSolver_Type inner_type(SUNLinearSolver s);
   static int inner_initialize(SUNLinearSolver s);
   static int inner_setup(SUNLinearSolver s, SUNMatrix A);
@@ -168,8 +174,9 @@ class KinsolMinimizer {
   static int inner_iterations(SUNLinearSolver s);
   static realtype inner_residual_norm(SUNLinearSolver s);
   static sunindextype inner_last_flag(SUNLinearSolver s);
-  static int free_decorator(SUNLinearSolver s);
-  LinearSolver decorate(LinearSolver& inner);
+  static int free_solver(SUNLinearSolver s);
+  LinearSolver make_linear_solver(SUNContext context);
+  int factorize_jacobian();
 
   bool start_iteration(const Eigen::VectorXd& u);
   void accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad);
@@ -200,7 +207,7 @@ class KinsolMinimizer {
   bool collapsed_ = false;  // the last evaluation had E = +∞
 
   // The linearisation at the current iterate.
-  Eigen::SparseMatrix<double> hessian_, full_;
+  Eigen::SparseMatrix<double> hessian_;
   double shift_ = 0.0;  // σ
   int hessian_iteration_ = -1;
 
@@ -208,7 +215,12 @@ class KinsolMinimizer {
   bool preconditioner_analysed_ = false, preconditioner_ready_ = false;
   int last_krylov_iterations_ = 0;
 
-  SUNLinearSolver inner_ = nullptr;
+  // direct: the factorisation of J = H + σI.
+  SparseCholesky cholesky_;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Upper> ldlt_;
+  bool cholesky_analysed_ = false, ldlt_analysed_ = false, positive_definite_ = false;
+
+  SUNLinearSolver inner_ = nullptr;  // krylov: SPGMR
 };
 
 // ---------------------------------------------------------------------------
@@ -254,16 +266,10 @@ void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eige
     stop_ = Stop::kConverged;
 }
 
-int KinsolMinimizer::jacobian(N_Vector u, N_Vector, SUNMatrix J, void* self, N_Vector, N_Vector) {
+int KinsolMinimizer::jacobian(N_Vector u, N_Vector, SUNMatrix, void* self, N_Vector, N_Vector) {
   auto& m = *static_cast<KinsolMinimizer*>(self);
-  if (!m.start_iteration(view(u))) return -1;
-  // KLU needs both triangles.
-  m.full_ = m.hessian_.selfadjointView<Eigen::Upper>();
-  for (Eigen::Index i = 0; i < m.full_.rows(); ++i) m.full_.coeffRef(i, i) += m.shift_;
-  std::copy_n(m.full_.outerIndexPtr(), m.full_.cols() + 1, SUNSparseMatrix_IndexPointers(J));
-  std::copy_n(m.full_.innerIndexPtr(), m.full_.nonZeros(), SUNSparseMatrix_IndexValues(J));
-  std::copy_n(m.full_.valuePtr(), m.full_.nonZeros(), SUNSparseMatrix_Data(J));
-  return 0;
+  // J is a placeholder: our linear solver factorises the Hessian itself.
+  return m.start_iteration(view(u)) ? 0 : -1;
 }
 
 int KinsolMinimizer::preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vector, void* self) {
@@ -301,26 +307,56 @@ void KinsolMinimizer::error_handler(int, const char*, const char* function, char
 }
 
 // ---------------------------------------------------------------------------
-// The linear-solver decorator
+// Our linear solver
 
 KinsolMinimizer& owner(SUNLinearSolver s) { return *static_cast<KinsolMinimizer*>(s->content); }
 
-SUNLinearSolver_Type KinsolMinimizer::inner_type(SUNLinearSolver s) { return SUNLinSolGetType(owner(s).inner_); }
-int KinsolMinimizer::inner_initialize(SUNLinearSolver s) { return SUNLinSolInitialize(owner(s).inner_); }
+SUNLinearSolver_Type KinsolMinimizer::inner_type(SUNLinearSolver s) {
+  const KinsolMinimizer& m = owner(s);
+  return m.krylov_ ? SUNLinSolGetType(m.inner_) : SUNLINEARSOLVER_DIRECT;
+}
+int KinsolMinimizer::inner_initialize(SUNLinearSolver s) {
+  const KinsolMinimizer& m = owner(s);
+  return m.krylov_ ? SUNLinSolInitialize(m.inner_) : SUNLS_SUCCESS;
+}
+
+// J = H + σI by CHOLMOD's LLᵀ if positive definite, else by LDLᵀ.
+int KinsolMinimizer::factorize_jacobian() {
+  return monitor_.linear_algebra([&] {
+    if (!cholesky_analysed_) cholesky_.analyze(hessian_);
+    cholesky_analysed_ = true;
+    monitor_.count_factorization();
+    positive_definite_ = cholesky_.factorize(hessian_, shift_);
+    if (positive_definite_) return SUNLS_SUCCESS;
+    if (!ldlt_analysed_) ldlt_.analyzePattern(hessian_);
+    ldlt_analysed_ = true;
+    monitor_.count_factorization();
+    ldlt_.setShift(shift_).factorize(hessian_);
+    if (ldlt_.info() == Eigen::Success) return SUNLS_SUCCESS;
+    stop_ = Stop::kError;
+    error_ = "the Jacobian H + " + format(shift_) + " I is singular (a zero pivot in its LDL^T factorisation)";
+    return SUNLS_PACKAGE_FAIL_UNREC;
+  });
+}
 
 int KinsolMinimizer::inner_setup(SUNLinearSolver s, SUNMatrix A) {
   KinsolMinimizer& m = owner(s);
-  if (m.krylov_) return SUNLinSolSetup(m.inner_, A);  // the preconditioner setup counts and times itself
-  m.monitor_.count_factorization();
-  return m.monitor_.linear_algebra([&] { return SUNLinSolSetup(m.inner_, A); });
+  // The preconditioner setup (inside SPGMR's) counts and times itself.
+  return m.krylov_ ? SUNLinSolSetup(m.inner_, A) : m.factorize_jacobian();
 }
 
 int KinsolMinimizer::inner_solve(SUNLinearSolver s, SUNMatrix A, N_Vector x, N_Vector b, realtype tol) {
   KinsolMinimizer& m = owner(s);
-  const int flag = m.monitor_.linear_algebra([&] { return SUNLinSolSolve(m.inner_, A, x, b, tol); });
+  const int flag = m.monitor_.linear_algebra([&] {
+    if (m.krylov_) return SUNLinSolSolve(m.inner_, A, x, b, tol);
+    view(x) = m.positive_definite_ ? m.cholesky_.solve(view(b)) : Eigen::VectorXd(m.ldlt_.solve(view(b)));
+    return SUNLS_SUCCESS;
+  });
   m.monitor_.count_linear_solve();
-  m.last_krylov_iterations_ = SUNLinSolNumIters(m.inner_);
-  m.monitor_.summary().krylov_iterations += m.last_krylov_iterations_;
+  if (m.krylov_) {
+    m.last_krylov_iterations_ = SUNLinSolNumIters(m.inner_);
+    m.monitor_.summary().krylov_iterations += m.last_krylov_iterations_;
+  }
   m.direction_ = view(x);
   return flag;
 }
@@ -336,15 +372,17 @@ int KinsolMinimizer::inner_set_scaling(SUNLinearSolver s, N_Vector s1, N_Vector 
 }
 int KinsolMinimizer::inner_iterations(SUNLinearSolver s) { return SUNLinSolNumIters(owner(s).inner_); }
 realtype KinsolMinimizer::inner_residual_norm(SUNLinearSolver s) { return SUNLinSolResNorm(owner(s).inner_); }
-sunindextype KinsolMinimizer::inner_last_flag(SUNLinearSolver s) { return SUNLinSolLastFlag(owner(s).inner_); }
-int KinsolMinimizer::free_decorator(SUNLinearSolver s) {
+sunindextype KinsolMinimizer::inner_last_flag(SUNLinearSolver s) {
+  const KinsolMinimizer& m = owner(s);
+  return m.krylov_ ? SUNLinSolLastFlag(m.inner_) : SUNLS_SUCCESS;
+}
+int KinsolMinimizer::free_solver(SUNLinearSolver s) {
   SUNLinSolFreeEmpty(s);
   return 0;
 }
 
-LinearSolver KinsolMinimizer::decorate(LinearSolver& inner) {
-  inner_ = inner.get();
-  SUNLinearSolver s = SUNLinSolNewEmpty(inner_->sunctx);
+LinearSolver KinsolMinimizer::make_linear_solver(SUNContext context) {
+  SUNLinearSolver s = SUNLinSolNewEmpty(context);
   if (!s) throw InternalError("SUNLinSolNewEmpty failed");
   s->content = this;
   s->ops->gettype = inner_type;
@@ -352,8 +390,9 @@ LinearSolver KinsolMinimizer::decorate(LinearSolver& inner) {
   s->ops->setup = inner_setup;
   s->ops->solve = inner_solve;
   s->ops->lastflag = inner_last_flag;
-  s->ops->free = free_decorator;
-  // Only what the inner solver has: KINSOL reads the iterative interface from these.
+  s->ops->free = free_solver;
+  if (!krylov_) return LinearSolver(s);
+  // Only what SPGMR has: KINSOL reads the iterative interface from these.
   if (inner_->ops->setatimes) s->ops->setatimes = inner_set_atimes;
   if (inner_->ops->setpreconditioner) s->ops->setpreconditioner = inner_set_preconditioner;
   if (inner_->ops->setscalingvectors) s->ops->setscalingvectors = inner_set_scaling;
@@ -399,18 +438,20 @@ void KinsolMinimizer::run() {
   check(KINSetFuncNormTol(mem, DBL_MIN), "KINSetFuncNormTol");
   check(KINSetScaledStepTol(mem, DBL_EPSILON), "KINSetScaledStepTol");
 
+  // KINSOL's matrix-based interface (direct) needs a SUNMatrix to hand to
+  // the Jacobian callback: an empty placeholder, the factorisations work on
+  // the Hessian we assemble.
   Matrix matrix;
-  LinearSolver inner;
+  LinearSolver spgmr;
   if (krylov_) {
-    inner.reset(SUNLinSol_SPGMR(u.get(), SUN_PREC_RIGHT, kKrylovDimension, raw_context));
+    spgmr.reset(SUNLinSol_SPGMR(u.get(), SUN_PREC_RIGHT, kKrylovDimension, raw_context));
+    if (!spgmr) throw InternalError("could not create SPGMR");
+    inner_ = spgmr.get();
   } else {
-    const Eigen::SparseMatrix<double>& pattern = monitor_.path().hessian_pattern();
-    const sunindextype nonzeros = 2 * pattern.nonZeros() - n;  // both triangles, the diagonal once
-    matrix.reset(SUNSparseMatrix(n, n, nonzeros, CSC_MAT, raw_context));
-    if (matrix) inner.reset(SUNLinSol_KLU(u.get(), matrix.get(), raw_context));
+    matrix.reset(SUNSparseMatrix(n, n, 1, CSC_MAT, raw_context));
+    if (!matrix) throw InternalError("could not create the placeholder SUNMatrix");
   }
-  if (!inner) throw InternalError("could not create the SUNDIALS linear solver");
-  const LinearSolver solver = decorate(inner);
+  const LinearSolver solver = make_linear_solver(raw_context);
   check(KINSetLinearSolver(mem, solver.get(), matrix.get()), "KINSetLinearSolver");
   if (krylov_) {
     check(KINSetPreconditioner(mem, preconditioner_setup, preconditioner_solve), "KINSetPreconditioner");
