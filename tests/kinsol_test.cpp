@@ -54,14 +54,15 @@ SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend 
 ::testing::AssertionResult counts_consistent(const SolverSummary& s, KinsolLinearSolver variant) {
   std::ostringstream why;
   const long n = s.iterations;
-  if (s.history.size() != static_cast<std::size_t>(n + 1)) why << " history has " << s.history.size() << " records;";
-  for (std::size_t k = 0; k < s.history.size(); ++k) {
-    const IterationRecord& r = s.history[k];
-    if (r.iteration != static_cast<int>(k)) why << " record " << k << " is iteration " << r.iteration << ";";
-    if (k == 0 ? r.step_length != 0.0 : !(r.step_length > 0.0 && r.step_length <= 1.0 + 1e-9))
-      why << " step " << r.step_length << " at " << k << ";";
-    if (!(r.regularization >= 0.0)) why << " shift " << r.regularization << " at " << k << ";";
+  int expected = 0;  // records are iterations 0, 1, …, n; steps in (0, 1] after the start
+  for (const IterationRecord& r : s.history) {
+    const bool step_ok = expected == 0 ? r.step_length == 0.0 : r.step_length > 0.0 && r.step_length <= 1.0 + 1e-9;
+    if (r.iteration != expected || !step_ok || !(r.regularization >= 0.0))
+      why << " record " << expected << ": iteration " << r.iteration << ", step " << r.step_length << ", shift "
+          << r.regularization << ";";
+    ++expected;
   }
+  if (expected != n + 1) why << " " << expected << " records;";
   // +1: the inertia check at a stationary end point.
   if (s.hessian_evaluations < n || s.hessian_evaluations > n + 1) why << " " << s.hessian_evaluations << " Hessians;";
   if (s.linear_solves != n) why << " " << s.linear_solves << " Newton systems;";
@@ -278,67 +279,67 @@ class KinsolInterface : public ::testing::TestWithParam<KinsolLinearSolver> {
   VectorXd start_ = energy_.linear_interpolation();
 
   SolverOptions options() const { return tight_options(energy_, start_, Backend::kKinsol, GetParam()); }
+
+  // A solve from the start limited to `limit` iterations whose progress
+  // callback asks to stop at iteration `stop_at` (never if < 0); `records`
+  // counts the callback's calls.
+  SolverSummary solve_until(int limit, int stop_at, VectorXd& x, std::size_t& records) {
+    SolverOptions o = options();
+    o.max_iterations = limit;
+    records = 0;
+    o.progress = [stop_at, &records](const IterationRecord& r) {
+      ++records;
+      return r.iteration != stop_at;
+    };
+    x = start_;
+    return solve(energy_, o, x);
+  }
 };
 
+// The limit stops with the iterate reached (0: the start, no Hessian).
 TEST_P(KinsolInterface, IterationLimitStopsWithTheIterate) {
-  SolverOptions o = options();
-  o.max_iterations = 2;
-  VectorXd x = start_;
-  const SolverSummary s = solve_and_print("plate K=3, 2 iterations", energy_, o, x);
-  EXPECT_EQ(s.status, Status::kMaxIterations) << s.message;
-  EXPECT_NE(s.message.find("KIN_MAXITER_REACHED"), std::string::npos) << s.message;
-  EXPECT_EQ(s.iterations, 2);
-  EXPECT_TRUE(counts_consistent(s, GetParam()));
-  EXPECT_NE(x, start_);
-  EXPECT_NEAR(s.path_energy, energy_.energy(x), 1e-13 * s.path_energy);
-  EXPECT_NEAR(s.gradient_norm, gradient_norm(energy_, x), 1e-12 * s.gradient_norm);
+  for (int limit : {0, 2}) {
+    SCOPED_TRACE(limit);
+    VectorXd x;
+    std::size_t records = 0;
+    const SolverSummary s = solve_until(limit, -1, x, records);
+    print_history("plate K=3, limit " + std::to_string(limit), s);
+    EXPECT_EQ(s.status, Status::kMaxIterations) << s.message;
+    EXPECT_EQ(s.iterations, limit);
+    EXPECT_EQ(records, s.history.size());
+    EXPECT_TRUE(counts_consistent(s, GetParam()));
+    EXPECT_NEAR(s.path_energy, energy_.energy(x), 1e-13 * s.path_energy);
+    EXPECT_NEAR(s.gradient_norm, gradient_norm(energy_, x), 1e-12 * s.gradient_norm);
+    if (limit == 0) {
+      EXPECT_EQ(x, start_);
+      EXPECT_EQ(s.hessian_evaluations, 0);
+    } else {
+      EXPECT_NE(s.message.find("KIN_MAXITER_REACHED"), std::string::npos) << s.message;
+      EXPECT_NE(x, start_);
+    }
+  }
 }
 
-TEST_P(KinsolInterface, ZeroIterationsLeaveTheStart) {
-  SolverOptions o = options();
-  o.max_iterations = 0;
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kMaxIterations);
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, 0);
-  EXPECT_EQ(x, start_);
-}
-
-// False from the callback stops after that iteration, with the iterate a
-// solve limited to that many iterations reaches.
+// False from the callback stops after that iteration (0: at the start),
+// with the iterate a solve limited to that many iterations reaches.
 TEST_P(KinsolInterface, ProgressCallbackInterruptsAfterThatIteration) {
-  constexpr int kStopAt = 2;
-  std::vector<IterationRecord> seen;
-  SolverOptions o = options();
-  o.progress = [&seen](const IterationRecord& r) {
-    seen.push_back(r);
-    return r.iteration < kStopAt;
-  };
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kInterrupted) << s.message;
-  EXPECT_EQ(s.iterations, kStopAt);
-  EXPECT_TRUE(counts_consistent(s, GetParam()));
-  ASSERT_EQ(seen.size(), s.history.size());
-  SolverOptions limited = options();
-  limited.max_iterations = kStopAt;
-  VectorXd y = start_;
-  const SolverSummary l = solve(energy_, limited, y);
-  EXPECT_EQ(l.status, Status::kMaxIterations);
-  EXPECT_LE((x - y).cwiseAbs().maxCoeff(), 1e-12);
-  EXPECT_EQ(s.path_energy, l.path_energy);
-}
-
-TEST_P(KinsolInterface, ProgressCallbackInterruptsAtTheStart) {
-  SolverOptions o = options();
-  o.progress = [](const IterationRecord&) { return false; };
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kInterrupted);
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, 0);
-  EXPECT_EQ(x, start_);
+  for (int stop_at : {0, 2}) {
+    SCOPED_TRACE(stop_at);
+    VectorXd x, limited;
+    std::size_t records = 0, limited_records = 0;
+    const SolverSummary s = solve_until(kMaxIterations, stop_at, x, records);
+    EXPECT_EQ(s.status, Status::kInterrupted) << s.message;
+    EXPECT_EQ(s.iterations, stop_at);
+    EXPECT_EQ(records, s.history.size());
+    EXPECT_TRUE(counts_consistent(s, GetParam()));
+    const SolverSummary l = solve_until(stop_at, -1, limited, limited_records);
+    EXPECT_EQ(l.status, Status::kMaxIterations);
+    EXPECT_LE((x - limited).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_EQ(s.path_energy, l.path_energy);
+    if (stop_at == 0) {
+      EXPECT_EQ(s.hessian_evaluations, 0);
+    }
+  }
 }
 
 TEST_P(KinsolInterface, CollapsedStartThrows) {
