@@ -14,7 +14,12 @@
 //   report) saddles. Both factorisations are analysed once. KLU
 //   (SUNLinSol_KLU, default ordering) on the full Hessian was measured on
 //   the finger (32739 unknowns): its first factorisation had not finished
-//   after 4 CPU minutes and 1.9 GB, where CHOLMOD takes ~0.7 s.
+//   after 4 CPU minutes and 1.9 GB, where CHOLMOD takes ~0.7 s. The price
+//   of exactness is the indefinite case: on the finger the simplicial LDLᵀ
+//   costs ~65 CPU s per factorisation (the supernodal LLᵀ ~1.4), and far
+//   from the solution the exact, indefinite Newton direction is a poor one
+//   for ½‖F‖² (line-search steps 0.05, 0.04). A multifrontal LDLᵀ with
+//   pivoting (MUMPS) would remove the cost, not the poor directions.
 // krylov: SPGMR, right-preconditioned, on exact Hessian–vector products
 //   (jtimes: the upper triangle assembled at the linearisation point, applied
 //   as a symmetric sparse product; no differencing). Preconditioner: CHOLMOD
