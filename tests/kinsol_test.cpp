@@ -50,7 +50,8 @@ SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend 
 
 // The summary agrees with its history, and the counts with the algorithm:
 // per iteration one Hessian and one Newton system; the direct variant
-// factorises once per system, the krylov one at most once and iterates.
+// factorises at least once per system (LLᵀ, then LDLᵀ if indefinite), the
+// krylov one refreshes its preconditioner now and then and iterates.
 ::testing::AssertionResult counts_consistent(const SolverSummary& s, KinsolLinearSolver variant) {
   std::ostringstream why;
   const long n = s.iterations;
