@@ -218,7 +218,6 @@ class KinsolMinimizer {
 
   SparseCholesky preconditioner_;
   bool preconditioner_analysed_ = false, preconditioner_ready_ = false;
-  double preconditioner_shift_ = 0.0;  // τ of the current preconditioner H + τI
   int last_krylov_iterations_ = 0;
 
   // direct: the factorisation of J = H + σI.
@@ -284,14 +283,14 @@ int KinsolMinimizer::preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vect
   if (m.preconditioner_ready_ && m.last_krylov_iterations_ <= kRefreshAfter) return 0;
   if (!m.preconditioner_analysed_) m.monitor_.linear_algebra([&] { m.preconditioner_.analyze(m.hessian_); });
   m.preconditioner_analysed_ = true;
-  // The ladder starts a quarter below the last shift that worked (as in the
-  // newton backend): from σ each time it cost ~4 factorisations per refresh
-  // on the finger (211 for 56 iterations).
+  // The ladder starts from σ at every refresh (~4 factorisations a refresh
+  // on the finger: 211 for 56 iterations). Starting it a quarter below the
+  // last shift that worked, as newton does, stalled the end on the finger
+  // (|grad E| ~3e-4 with steps ~0.01 for 50 iterations): the preconditioner
+  // stays shifted where H is already positive definite.
   const double floor = negligible_shift(m.hessian_);
-  const double start = std::max(m.shift_, 0.25 * m.preconditioner_shift_);
-  const double shift = factorize_positive_definite(m.monitor_, m.preconditioner_, m.hessian_, start, floor);
+  const double shift = factorize_positive_definite(m.monitor_, m.preconditioner_, m.hessian_, m.shift_, floor);
   m.preconditioner_ready_ = shift >= 0;
-  m.preconditioner_shift_ = std::max(shift, 0.0);
   if (!m.preconditioner_ready_) {
     m.stop_ = Stop::kError;
     m.error_ = "the preconditioner H + tau I could not be made positive definite";
