@@ -69,6 +69,7 @@ add_library(shellnewton_lib SHARED
   src/solvers/newton_cg.cpp
   src/solvers/shell_preconditioner.cpp
   src/solvers/steihaug_cg.cpp
+  src/solvers/kinsol.cpp
   src/solvers/solve.cpp
   src/io/output.cpp
 )

@@ -16,7 +16,7 @@ struct BackendEntry {
 constexpr BackendEntry kBackends[] = {
     {Backend::kNewton, "newton", detail::minimize_newton},
     {Backend::kNewtonCG, "newton-cg", detail::minimize_newton_cg},
-    {Backend::kKinsol, "kinsol", nullptr},
+    {Backend::kKinsol, "kinsol", detail::minimize_kinsol},
     {Backend::kIpopt, "ipopt", detail::minimize_ipopt},
     {Backend::kDfp, "dfp", nullptr},
     {Backend::kLbfgs, "lbfgs", nullptr},
