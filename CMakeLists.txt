@@ -65,6 +65,8 @@ add_library(shellnewton_lib SHARED
   src/linalg/sparse_cholesky.cpp
   src/solvers/monitor.cpp
   src/solvers/newton.cpp
+  src/solvers/line_search.cpp
+  src/solvers/quasi_newton.cpp
   src/solvers/solve.cpp
   src/io/output.cpp
 )

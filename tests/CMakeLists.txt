@@ -37,3 +37,5 @@ add_test(NAME install_consumer
                  -DBUILD_DIR=${PROJECT_BINARY_DIR}
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.cmake)
+shellnewton_test(quasi_newton_test)
+shellnewton_test(quasi_newton_slow_test PROPERTIES LABELS slow TIMEOUT 1800)

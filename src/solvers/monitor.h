@@ -57,5 +57,7 @@ class SolveMonitor {
 
 // The backends. Each minimises E from x, reporting through the monitor.
 void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
+void minimize_dfp(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
+void minimize_lbfgs(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
 
 }  // namespace shellnewton::detail

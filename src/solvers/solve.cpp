@@ -18,8 +18,8 @@ constexpr BackendEntry kBackends[] = {
     {Backend::kNewtonCG, "newton-cg", nullptr},
     {Backend::kKinsol, "kinsol", nullptr},
     {Backend::kIpopt, "ipopt", nullptr},
-    {Backend::kDfp, "dfp", nullptr},
-    {Backend::kLbfgs, "lbfgs", nullptr},
+    {Backend::kDfp, "dfp", detail::minimize_dfp},
+    {Backend::kLbfgs, "lbfgs", detail::minimize_lbfgs},
 };
 
 const BackendEntry& entry(Backend backend) {

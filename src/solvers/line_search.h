@@ -1,0 +1,55 @@
+#pragma once
+// A line search for the strong Wolfe conditions on φ(t) = E(x + t d), d a
+// descent direction (φ'(0) < 0):
+//   sufficient decrease  φ(t) <= φ(0) + c1 t φ'(0),
+//   curvature            |φ'(t)| <= c2 |φ'(0)|.
+// Bracketing and zoom after Nocedal & Wright, Algorithms 3.5 and 3.6, with
+// safeguarded cubic (or quadratic) interpolation. φ may be +∞ (E outside its
+// domain: a collapsed triangle); such a trial point ends the bracket on the
+// right and the search backtracks into it by bisection instead of failing.
+//
+// Evaluations: φ(t) first and φ'(t) only where the sufficient decrease holds
+// (only there does the curvature condition decide anything). A trial point
+// therefore costs an energy, and a gradient when it decreases E enough; the
+// accepted point always has its gradient.
+
+#include <functional>
+#include <string>
+
+namespace shellnewton::detail {
+
+struct LineSearchOptions {
+  double c1 = 1e-4;
+  double c2 = 0.9;
+  int max_evaluations = 50;  ///< of φ (a φ'-evaluation comes with one of φ)
+  /// Steps below this change nothing (x + t d = x in floating point): a
+  /// bracket within [0, min_step] ends the search as round-off.
+  double min_step = 0.0;
+};
+
+/// φ(t) (+∞ outside the domain), and φ'(t) written to *slope when slope is not null.
+using LineFunction = std::function<double(double t, double* slope)>;
+
+enum class LineSearchStatus {
+  kAccepted,        ///< t satisfies the strong Wolfe conditions
+  kNotDescent,      ///< φ'(0) >= 0
+  kBudget,          ///< no such t within max_evaluations
+  kRoundOff,        ///< the bracket shrank to the round-off of t, or below min_step
+};
+
+struct LineSearchResult {
+  LineSearchStatus status = LineSearchStatus::kBudget;
+  double step = 0.0;   ///< the accepted t (kAccepted)
+  double value = 0.0;  ///< φ(step)
+  double slope = 0.0;  ///< φ'(step)
+  int value_evaluations = 0;
+  int slope_evaluations = 0;
+  int infinite_values = 0;  ///< trial points with φ = +∞
+  std::string reason;       ///< one line, empty when accepted
+};
+
+/// Searches from the trial step `initial_step` > 0, given φ(0) and φ'(0).
+LineSearchResult strong_wolfe_line_search(const LineFunction& phi, double value0, double slope0,
+                                          double initial_step, const LineSearchOptions& options);
+
+}  // namespace shellnewton::detail

@@ -1,0 +1,273 @@
+// The quasi-Newton backends dfp and lbfgs (see quasi_newton.h).
+//
+// Limited-memory DFP. The DFP update of the inverse,
+//   H₊ = H − H y yᵀ H / (yᵀ H y) + s sᵀ / (yᵀ s),
+// is the BFGS update of the direct Hessian approximation with s and y
+// swapped, so it inherits the compact representation of Byrd, Nocedal and
+// Schnabel (1994, Thm 2.3) with the same swap: for the pairs S = [s_i],
+// Y = [y_i], oldest first, and H₀ = γ I,
+//   H = γ I − [γY  S] M⁻¹ [γYᵀ; Sᵀ],   M = [γ YᵀY  L; Lᵀ  −D],
+// L the strictly lower triangle of YᵀS (L_ij = y_iᵀ s_j, i > j) and
+// D = diag(y_iᵀ s_i). YᵀY and YᵀS are kept up to date with 3m dot products
+// per pair, and H v costs 4m dot/axpy products and a 2m×2m LU solve:
+// O(m n + m³) per iteration.
+//
+// Evaluations: the line search (line_search.h) evaluates E at every trial
+// point and ∇E only where the sufficient decrease holds, so an iteration
+// whose first trial step t = 1 is accepted costs one energy and one gradient.
+
+#include "solvers/quasi_newton.h"
+
+#include <Eigen/LU>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+#include <limits>
+#include <shellnewton/errors.h>
+
+#include "solvers/monitor.h"
+
+namespace shellnewton::detail {
+namespace {
+
+using Eigen::VectorXd;
+
+// m for memory = 0: the fewest iterations to the paper's criterion among
+// m = 5, 10, 20, 50 (README, "Quasi-Newton memory").
+constexpr int kDefaultMemory = 10;
+// 8 n² bytes for the dense inverse: 200 MB at this size.
+constexpr Eigen::Index kMaxDenseUnknowns = 5000;
+
+std::string format(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.3e", value);
+  return buffer;
+}
+
+// The last `memory` pairs, oldest first, and H₀'s scale γ.
+class LimitedMemory : public InverseHessianApproximation {
+ protected:
+  struct Pair {
+    VectorXd s, y;
+    double ys;
+  };
+  LimitedMemory(int memory, InitialScaling scaling) : memory_(memory), scaling_(scaling) {}
+
+  // Stores the pair; returns true when the oldest was dropped to make room.
+  bool store(const VectorXd& s, const VectorXd& y, double ys) {
+    if (scaling_ == InitialScaling::kLatestPair || !scaled_) gamma_ = ys / y.squaredNorm();
+    scaled_ = true;
+    pairs_.push_back({s, y, ys});
+    if (static_cast<int>(pairs_.size()) <= memory_) return false;
+    pairs_.pop_front();
+    return true;
+  }
+
+  const int memory_;
+  const InitialScaling scaling_;
+  std::deque<Pair> pairs_;
+  double gamma_ = 1.0;
+  bool scaled_ = false;
+};
+
+class Lbfgs final : public LimitedMemory {
+ public:
+  explicit Lbfgs(int memory) : LimitedMemory(memory, InitialScaling::kLatestPair) {}
+
+  // The two-loop recursion (N&W Alg. 7.4).
+  VectorXd apply(const VectorXd& v) const override {
+    VectorXd q = v;
+    std::vector<double> alpha(pairs_.size());
+    for (std::size_t i = pairs_.size(); i-- > 0;) {
+      alpha[i] = pairs_[i].s.dot(q) / pairs_[i].ys;
+      q -= alpha[i] * pairs_[i].y;
+    }
+    q *= gamma_;
+    for (std::size_t i = 0; i < pairs_.size(); ++i)
+      q += (alpha[i] - pairs_[i].y.dot(q) / pairs_[i].ys) * pairs_[i].s;
+    return q;
+  }
+
+ private:
+  void add_pair(const VectorXd& s, const VectorXd& y, double ys) override { store(s, y, ys); }
+};
+
+class LimitedDfp final : public LimitedMemory {
+ public:
+  LimitedDfp(int memory, InitialScaling scaling) : LimitedMemory(memory, scaling) {}
+
+  VectorXd apply(const VectorXd& v) const override {
+    const Eigen::Index k = static_cast<Eigen::Index>(pairs_.size());
+    if (k == 0) return v;
+    Eigen::MatrixXd middle(2 * k, 2 * k);
+    const Eigen::MatrixXd lower = yts_.triangularView<Eigen::StrictlyLower>();
+    middle << gamma_ * yty_, lower, lower.transpose(), -Eigen::MatrixXd(yts_.diagonal().asDiagonal());
+    VectorXd projections(2 * k);
+    for (Eigen::Index i = 0; i < k; ++i) {
+      projections[i] = gamma_ * pairs_[i].y.dot(v);
+      projections[k + i] = pairs_[i].s.dot(v);
+    }
+    const VectorXd p = middle.partialPivLu().solve(projections);
+    VectorXd hv = gamma_ * v;
+    for (Eigen::Index i = 0; i < k; ++i) hv -= gamma_ * p[i] * pairs_[i].y + p[k + i] * pairs_[i].s;
+    return hv;
+  }
+
+ private:
+  void add_pair(const VectorXd& s, const VectorXd& y, double ys) override {
+    if (store(s, y, ys)) {  // drop the oldest row and column
+      const Eigen::Index kept = yty_.rows() - 1;
+      yty_ = yty_.bottomRightCorner(kept, kept).eval();
+      yts_ = yts_.bottomRightCorner(kept, kept).eval();
+    }
+    const Eigen::Index k = static_cast<Eigen::Index>(pairs_.size()), last = k - 1;
+    yty_.conservativeResize(k, k);
+    yts_.conservativeResize(k, k);
+    for (Eigen::Index i = 0; i < k; ++i) {
+      yty_(i, last) = yty_(last, i) = pairs_[i].y.dot(y);
+      yts_(i, last) = pairs_[i].y.dot(s);
+      yts_(last, i) = y.dot(pairs_[i].s);
+    }
+  }
+
+  Eigen::MatrixXd yty_, yts_;  // YᵀY and YᵀS
+};
+
+class DenseDfp final : public InverseHessianApproximation {
+ public:
+  explicit DenseDfp(Eigen::Index unknowns) : h_(Eigen::MatrixXd::Identity(unknowns, unknowns)) {}
+  VectorXd apply(const VectorXd& v) const override { return h_ * v; }
+
+ private:
+  void add_pair(const VectorXd& s, const VectorXd& y, double ys) override {
+    if (!scaled_) h_ *= ys / y.squaredNorm();  // N&W eq. 6.20
+    scaled_ = true;
+    const VectorXd hy = h_ * y;
+    h_.noalias() -= hy * (hy.transpose() / y.dot(hy));
+    h_.noalias() += s * (s.transpose() / ys);
+  }
+
+  Eigen::MatrixXd h_;
+  bool scaled_ = false;
+};
+
+}  // namespace
+
+bool InverseHessianApproximation::update(const VectorXd& s, const VectorXd& y) {
+  const double ys = y.dot(s);
+  if (!(ys > 0)) {
+    ++skipped_;
+    return false;
+  }
+  add_pair(s, y, ys);
+  return true;
+}
+
+std::unique_ptr<InverseHessianApproximation> make_lbfgs(int memory) { return std::make_unique<Lbfgs>(memory); }
+
+std::unique_ptr<InverseHessianApproximation> make_limited_dfp(int memory, InitialScaling scaling) {
+  return std::make_unique<LimitedDfp>(memory, scaling);
+}
+
+std::unique_ptr<InverseHessianApproximation> make_dense_dfp(Eigen::Index unknowns) {
+  return std::make_unique<DenseDfp>(unknowns);
+}
+
+int default_memory() { return kDefaultMemory; }
+
+QuasiNewtonResult minimize_quasi_newton(const Objective& objective, InverseHessianApproximation& inverse_hessian,
+                                        const QuasiNewtonControl& control, VectorXd& x) {
+  VectorXd grad;
+  QuasiNewtonResult result;
+  result.value = objective.value_and_gradient(x, grad);
+  if (!std::isfinite(result.value)) throw InputError("the start path has a collapsed triangle (E = +inf)");
+  result.gradient_norm = grad.norm();
+  auto finish = [&](Status status, std::string message) {
+    result.status = status;
+    result.message = std::move(message);
+    return result;
+  };
+  if (!control.record(0, result.value, result.gradient_norm, 0.0))
+    return finish(Status::kInterrupted, "interrupted at the start");
+
+  VectorXd trial, trial_grad;  // the last point where the line search took a gradient
+  for (int iteration = 1;; ++iteration) {
+    if (result.gradient_norm <= control.tolerance)
+      return finish(Status::kConverged, "gradient norm " + format(result.gradient_norm) + " <= tolerance " +
+                                            format(control.tolerance));
+    if (iteration > control.max_iterations)
+      return finish(Status::kMaxIterations, "stopped after " + std::to_string(control.max_iterations) +
+                                                " iterations with gradient norm " + format(result.gradient_norm));
+
+    const VectorXd direction = -inverse_hessian.apply(grad);
+    const LineFunction phi = [&](double t, double* slope) {
+      if (!slope) return objective.value(x + t * direction);
+      trial = x + t * direction;
+      const double value = objective.value_and_gradient(trial, trial_grad);
+      *slope = trial_grad.dot(direction);
+      return value;
+    };
+    // Before the first pair H = I: a first trial step of unit length; then the
+    // quasi-Newton step t = 1.
+    const double initial_step = iteration == 1 ? 1.0 / result.gradient_norm : 1.0;
+    LineSearchOptions line_search = control.line_search;
+    line_search.min_step = std::numeric_limits<double>::epsilon() * x.lpNorm<Eigen::Infinity>() /
+                           direction.lpNorm<Eigen::Infinity>();
+    const LineSearchResult search =
+        strong_wolfe_line_search(phi, result.value, grad.dot(direction), initial_step, line_search);
+    if (search.status != LineSearchStatus::kAccepted)
+      return finish(Status::kLineSearchFailed, "line search failed in iteration " + std::to_string(iteration) +
+                                                   ": " + search.reason + "; gradient norm " +
+                                                   format(result.gradient_norm) + " (tolerance " +
+                                                   format(control.tolerance) + ")");
+    if (control.on_step) control.on_step(x, direction, search.step);
+    // The accepted point is the last one whose gradient the search took.
+    inverse_hessian.update(trial - x, trial_grad - grad);
+    x = trial;
+    grad = trial_grad;
+    result.value = search.value;
+    result.gradient_norm = grad.norm();
+    result.iterations = iteration;
+    if (!control.record(iteration, result.value, result.gradient_norm, search.step))
+      return finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration));
+  }
+}
+
+namespace {
+
+void minimize_with(SolveMonitor& monitor, const SolverOptions& options, VectorXd& x,
+                   InverseHessianApproximation& inverse_hessian) {
+  const Objective objective{[&](const VectorXd& p) { return monitor.energy(p); },
+                            [&](const VectorXd& p, VectorXd& g) { return monitor.gradient(p, g); }};
+  QuasiNewtonControl control;
+  control.tolerance = monitor.tolerance();
+  control.max_iterations = options.max_iterations;
+  control.line_search.c1 = options.wolfe_c1;
+  control.line_search.c2 = options.wolfe_c2;
+  control.record = [&](int iteration, double value, double gradient_norm, double step) {
+    monitor.summary().skipped_updates = inverse_hessian.skipped_updates();
+    return monitor.record(iteration, value, gradient_norm, step);
+  };
+  const QuasiNewtonResult result = minimize_quasi_newton(objective, inverse_hessian, control, x);
+  monitor.summary().skipped_updates = inverse_hessian.skipped_updates();
+  monitor.finish(result.status, result.message, result.value, result.gradient_norm);
+}
+
+int memory(const SolverOptions& options) { return options.memory > 0 ? options.memory : kDefaultMemory; }
+
+}  // namespace
+
+void minimize_dfp(SolveMonitor& monitor, const SolverOptions& options, VectorXd& x) {
+  if (options.dense_inverse && x.size() > kMaxDenseUnknowns)
+    throw InputError("dfp: " + std::to_string(x.size()) + " unknowns are too many for the dense inverse (at most " +
+                     std::to_string(kMaxDenseUnknowns) + "); use the limited-memory form");
+  const auto inverse_hessian = options.dense_inverse ? make_dense_dfp(x.size())
+                                                     : make_limited_dfp(memory(options), InitialScaling::kLatestPair);
+  minimize_with(monitor, options, x, *inverse_hessian);
+}
+
+void minimize_lbfgs(SolveMonitor& monitor, const SolverOptions& options, VectorXd& x) {
+  minimize_with(monitor, options, x, *make_lbfgs(memory(options)));
+}
+
+}  // namespace shellnewton::detail
