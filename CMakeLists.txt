@@ -70,6 +70,8 @@ add_library(shellnewton_lib SHARED
   src/solvers/shell_preconditioner.cpp
   src/solvers/steihaug_cg.cpp
   src/solvers/kinsol.cpp
+  src/solvers/line_search.cpp
+  src/solvers/quasi_newton.cpp
   src/solvers/solve.cpp
   src/io/output.cpp
 )

@@ -41,3 +41,5 @@ add_test(NAME install_consumer
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_consumer
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer/run.cmake)
 shellnewton_test(projected_hessian_test)
+shellnewton_test(quasi_newton_test)
+shellnewton_test(quasi_newton_slow_test PROPERTIES LABELS slow TIMEOUT 1800)

@@ -64,5 +64,7 @@ void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::
 std::string ipopt_options_error(const SolverOptions& options);
 void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
 void minimize_kinsol(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
+void minimize_dfp(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
+void minimize_lbfgs(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
 
 }  // namespace shellnewton::detail

@@ -18,8 +18,8 @@ constexpr BackendEntry kBackends[] = {
     {Backend::kNewtonCG, "newton-cg", detail::minimize_newton_cg},
     {Backend::kKinsol, "kinsol", detail::minimize_kinsol},
     {Backend::kIpopt, "ipopt", detail::minimize_ipopt},
-    {Backend::kDfp, "dfp", nullptr},
-    {Backend::kLbfgs, "lbfgs", nullptr},
+    {Backend::kDfp, "dfp", detail::minimize_dfp},
+    {Backend::kLbfgs, "lbfgs", detail::minimize_lbfgs},
 };
 
 const BackendEntry& entry(Backend backend) {
