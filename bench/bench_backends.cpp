@@ -9,8 +9,11 @@
 //
 //   bench_backends [--data DIR] [--out DIR] [--threads N] [--rtol R]
 //                  [--scenes finger,cactus] [--backends newton,newton-cg,kinsol,kinsol-krylov,ipopt]
-//                  [--max-iter N]
+//                  [--max-iter N] [--minutes M]
 //
+// Each run stops (status interrupted) after M minutes of wall time: the
+// direct kinsol variant's indefinite LDLᵀ takes minutes per iteration on
+// these Hessians, and the table should still say where it stood.
 // kinsol-krylov is the kinsol backend with the Newton–Krylov linear solver.
 
 #include <cstdio>
@@ -65,7 +68,7 @@ SolverOptions options_for(const std::string& label) {
 }
 
 nlohmann::json run(const BenchScene& scene, const std::string& label, const std::string& data, int threads,
-                   double rtol, int max_iterations) {
+                   double rtol, int max_iterations, double minutes) {
   PathEnergy path = load(scene, data);
   path.set_threads(threads);
   Eigen::VectorXd x = path.linear_interpolation(), grad;
@@ -79,7 +82,7 @@ nlohmann::json run(const BenchScene& scene, const std::string& label, const std:
     std::printf("  %s %s %4d  E = %.15g  |grad| = %.3e  %.2f s\n", scene.name.c_str(), label.c_str(), r.iteration,
                 r.path_energy, r.gradient_norm, r.seconds);
     std::fflush(stdout);
-    return true;
+    return r.seconds < 60.0 * minutes;
   };
   const SolverSummary s = solve(path, options, x);
 
@@ -127,9 +130,10 @@ int main(int argc, char** argv) {
                                      {"rtol", "1e-9"},
                                      {"scenes", "finger,cactus"},
                                      {"backends", "newton,newton-cg,kinsol,kinsol-krylov,ipopt"},
-                                     {"max-iter", "500"}});
+                                     {"max-iter", "500"},
+                                     {"minutes", "10"}});
   const int threads = std::stoi(given["threads"]), max_iterations = std::stoi(given["max-iter"]);
-  const double rtol = std::stod(given["rtol"]);
+  const double rtol = std::stod(given["rtol"]), minutes = std::stod(given["minutes"]);
   nlohmann::json runs = nlohmann::json::array();
   std::ofstream csv(given["out"] + "/bench_backends.csv");
   csv << "scene,backend,status,iterations,hessian_evaluations,linear_solves,factorizations,krylov_iterations,"
@@ -141,7 +145,7 @@ int main(int argc, char** argv) {
         if (s.name == scene_name) scene = &s;
       if (!scene) throw InputError("unknown scene '" + scene_name + "' (known: finger, cactus)");
       for (const std::string& backend : split(given["backends"])) {
-        const nlohmann::json r = run(*scene, backend, given["data"], threads, rtol, max_iterations);
+        const nlohmann::json r = run(*scene, backend, given["data"], threads, rtol, max_iterations, minutes);
         runs.push_back(r);
         std::printf("%s %s: %s after %d iterations, %ld Hessians, %ld solves, %ld factorisations, %ld Krylov; "
                     "%.2f s (%.3f s/iteration); |grad| %.3e, E = %.15g\n",
@@ -160,7 +164,8 @@ int main(int argc, char** argv) {
                       r["final_gradient_norm"].get<double>(), r["path_energy"].get<double>(),
                       r["paper_criterion_seconds"].get<double>());
         csv << line << std::flush;
-        std::ofstream(given["out"] + "/bench_backends.json") << nlohmann::json{{"threads", threads}, {"rtol", rtol}, {"runs", runs}}.dump(1) << '\n';
+        const nlohmann::json all = {{"threads", threads}, {"rtol", rtol}, {"minutes", minutes}, {"runs", runs}};
+        std::ofstream(given["out"] + "/bench_backends.json") << all.dump(1) << '\n';
       }
     }
   } catch (const std::exception& e) {
