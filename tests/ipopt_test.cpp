@@ -29,20 +29,8 @@ using test_support::MatrixXd;
 using test_support::Rng;
 using test_support::VectorXd;
 
-// Tolerance relative to ‖∇E₀‖, as in newton_test: Ipopt's Newton steps reach
-// it on every scene here (its last steps are quadratic, e.g. 9.9e-6 → 3.5e-9
-// on the plate), so no looser one is needed.
-constexpr double kRelativeTolerance = 1e-9;
-constexpr int kMaxIterations = 100;
-
-SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend backend = Backend::kIpopt) {
-  SolverOptions o;
-  o.backend = backend;
-  o.gradient_tolerance = kRelativeTolerance * gradient_norm(e, start);
-  o.max_iterations = kMaxIterations;
-  o.threads = 1;
-  return o;
-}
+// The tight tolerance (solver_support.h) is reached by Ipopt on every scene
+// here: its last steps are quadratic, e.g. 9.9e-6 → 3.5e-9 on the plate.
 
 // The summary agrees with its history and x with the summary's end state;
 // per iteration at most one Hessian and at least one factorisation.
@@ -69,7 +57,7 @@ SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend 
 // every interior shell within 1e-6 after rigid alignment.
 void expect_agrees_with_newton(const std::string& label, PathEnergy& e, const VectorXd& start) {
   VectorXd x = start, y = start;
-  const SolverSummary s = solve_and_print(label + " ipopt", e, tight_options(e, start), x);
+  const SolverSummary s = solve_and_print(label + " ipopt", e, tight_options(e, start, Backend::kIpopt), x);
   const SolverSummary n = solve_and_print(label + " newton", e, tight_options(e, start, Backend::kNewton), y);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   ASSERT_EQ(n.status, Status::kConverged) << n.message;
@@ -149,7 +137,7 @@ class IpoptGauge : public ::testing::Test {
 TEST_F(IpoptGauge, EveryShellStaysAlignedWithTheStart) {
   const VectorXd start = energy_.linear_interpolation();
   VectorXd x = start;
-  const SolverSummary s = solve(energy_, tight_options(energy_, start), x);
+  const SolverSummary s = solve(energy_, tight_options(energy_, start, Backend::kIpopt), x);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   const std::vector<Vertices> from = energy_.shells(start), to = energy_.shells(x);
   for (std::size_t k = 1; k + 1 < to.size(); ++k) {
@@ -171,8 +159,8 @@ TEST_F(IpoptGauge, ResultDoesNotDependOnRigidMotionsOfTheStart) {
   for (std::size_t k = 1; k + 1 < shells.size(); ++k) shells[k] = random_rigid_motion(rng, 1.0)(shells[k]);
   const VectorXd moved = energy_.unknowns(shells);
   VectorXd x = start, y = moved;
-  const SolverSummary s = solve(energy_, tight_options(energy_, start), x);
-  const SolverSummary m = solve(energy_, tight_options(energy_, moved), y);
+  const SolverSummary s = solve(energy_, tight_options(energy_, start, Backend::kIpopt), x);
+  const SolverSummary m = solve(energy_, tight_options(energy_, moved, Backend::kIpopt), y);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   ASSERT_EQ(m.status, Status::kConverged) << m.message;
   std::printf("E %.15g and %.15g after %d and %d iterations\n", s.path_energy, m.path_energy, s.iterations,
@@ -191,7 +179,7 @@ class IpoptInterface : public ::testing::Test {
   PathEnergy energy_ = make_energy(scene_, 3);
   VectorXd start_ = energy_.linear_interpolation();
 
-  SolverOptions options() const { return tight_options(energy_, start_); }
+  SolverOptions options() const { return tight_options(energy_, start_, Backend::kIpopt); }
 };
 
 TEST_F(IpoptInterface, OneIterationStopsAtTheLimitWithTheIterate) {
@@ -402,7 +390,7 @@ TEST(IpoptIndefinite, IndefiniteStartNeedsInertiaCorrections) {
   VectorXd x = e.linear_interpolation() + random_vector(rng, e.num_unknowns(), 0.1 * edge);
   ASSERT_LT(smallest_eigenvalue(e, x), 0.0);
 
-  const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, tight_options(e, x), x);
+  const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, tight_options(e, x, Backend::kIpopt), x);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   ASSERT_GE(s.history.size(), 2u);
   EXPECT_GT(s.history[1].regularization, 0.0);

@@ -33,20 +33,8 @@ using namespace test_support;
 using test_support::MatrixXd;
 using test_support::VectorXd;
 
-constexpr double kRelativeTolerance = 1e-9;  // of ‖∇E₀‖, as in newton_test
-constexpr int kMaxIterations = 100;
 constexpr KinsolLinearSolver kVariants[] = {KinsolLinearSolver::kDirect, KinsolLinearSolver::kKrylov};
 
-SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend backend,
-                            KinsolLinearSolver variant = KinsolLinearSolver::kDirect) {
-  SolverOptions o;
-  o.backend = backend;
-  o.kinsol_linear_solver = variant;
-  o.gradient_tolerance = kRelativeTolerance * gradient_norm(e, start);
-  o.max_iterations = kMaxIterations;
-  o.threads = 1;
-  return o;
-}
 
 // The summary agrees with its history, and the counts with the algorithm:
 // per iteration one Hessian and one Newton system; the direct variant

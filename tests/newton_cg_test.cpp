@@ -190,17 +190,6 @@ TEST(NewtonCgParts, PreconditionerIsSymmetricAndBlindToRigidMotions) {
 // ---------------------------------------------------------------------------
 // 3. Solves
 
-constexpr double kRelativeTolerance = 1e-9;  // as in newton_test
-constexpr int kMaxIterations = 200;
-
-SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend backend = Backend::kNewtonCG) {
-  SolverOptions o;
-  o.backend = backend;
-  o.gradient_tolerance = kRelativeTolerance * gradient_norm(e, start);
-  o.max_iterations = kMaxIterations;
-  o.threads = 1;
-  return o;
-}
 
 // The plate, K = 3, from the linear interpolation: far from converged after
 // a few iterations.
@@ -208,7 +197,7 @@ struct Plate {
   SmallScene scene = small_scenes()[0];
   PathEnergy energy = make_energy(scene.scene, scene.steps);
   VectorXd start = energy.linear_interpolation();
-  SolverOptions options() const { return tight_options(energy, start); }
+  SolverOptions options() const { return tight_options(energy, start, Backend::kNewtonCG); }
 };
 
 // E never increases: rejected steps repeat the previous E; the slack is the
@@ -265,7 +254,7 @@ struct Comparison {
 
 Comparison solve_with_both(const std::string& label, PathEnergy& e) {
   VectorXd x = e.linear_interpolation(), y = x;
-  Comparison c{solve_and_print(label + " newton-cg", e, tight_options(e, x), x),
+  Comparison c{solve_and_print(label + " newton-cg", e, tight_options(e, x, Backend::kNewtonCG), x),
                solve_and_print(label + " newton", e, tight_options(e, y, Backend::kNewton), y), {}, {}};
   print_counts(c.cg);
   c.cg_shells = e.shells(x);
@@ -368,7 +357,7 @@ TEST(NewtonCgIndefinite, FirstStepFollowsNegativeCurvatureToTheBoundary) {
   EXPECT_NEAR(first.model, grad.dot(first.step) + 0.5 * first.step.dot(dense * first.step), 1e-9 * std::abs(first.model));
 
   VectorXd x = start;
-  const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, tight_options(e, start), x);
+  const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, tight_options(e, start, Backend::kNewtonCG), x);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   print_counts(s);
   // The solver's first iteration worked in that region (so with that step).
@@ -388,7 +377,7 @@ TEST(NewtonCgIndefinite, FirstStepFollowsNegativeCurvatureToTheBoundary) {
 TEST(NewtonCgPreconditioner, FewerCgIterationsThanTheBaselines) {
   PathEnergy e = make_energy(bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply"), 6);
   VectorXd x = e.linear_interpolation();
-  const SolverSummary solved = solve(e, tight_options(e, x), x);
+  const SolverSummary solved = solve(e, tight_options(e, x, Backend::kNewtonCG), x);
   ASSERT_EQ(solved.status, Status::kConverged) << solved.message;
   const Eigen::SparseMatrix<double> upper = path_hessian(e, x);
   detail::SymmetricProduct product(upper);
@@ -502,7 +491,7 @@ TEST(NewtonCgSingleStep, NoUnknownsConvergeAtOnce) {
 TEST(NewtonCgRoundOffFloor, ReportsFailureAtTheFloor) {
   PathEnergy e = make_energy(bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply"), 2);
   VectorXd x = e.linear_interpolation();
-  SolverOptions o = tight_options(e, x);
+  SolverOptions o = tight_options(e, x, Backend::kNewtonCG);
   o.gradient_tolerance = 0.0;
   const SolverSummary s = solve_and_print("plate K=2, tolerance 0", e, o, x);
   ASSERT_EQ(s.status, Status::kLineSearchFailed) << s.message;

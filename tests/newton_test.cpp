@@ -65,22 +65,6 @@ Scene reversed(const Scene& s) { return {s.name + " (reversed)", s.topology, s.e
 // ---------------------------------------------------------------------------
 // Solving and judging a solve
 
-// Tolerance relative to ‖∇E‖ at the start. Two floors lie below it. The
-// gradient's round-off: with tolerance 0, ‖∇E‖ stalls at 1e-14 to 2e-13 on
-// these scenes (1e-16 to 5e-13 of ‖∇E₀‖). And the line search compares
-// energies, which resolve the Newton decrease ~‖∇E‖²/λ only down to ‖∇E‖ ~
-// sqrt(ε E λ): the plate with fixed vertices (K = 4) sat at 3.5e-10 for
-// five iterations. 1e-9 ‖∇E₀‖ is reached on every scene here.
-constexpr double kRelativeTolerance = 1e-9;
-constexpr int kMaxIterations = 100;
-
-SolverOptions tight_options(const PathEnergy& e, const VectorXd& start) {
-  SolverOptions o;
-  o.gradient_tolerance = kRelativeTolerance * gradient_norm(e, start);
-  o.max_iterations = kMaxIterations;
-  o.threads = 1;
-  return o;
-}
 
 // E never increases. Accepted steps satisfy the Armijo condition on the
 // value-only evaluation, the history reports E from the gradient pass; the

@@ -60,6 +60,28 @@ inline double gradient_norm(const PathEnergy& e, const VectorXd& x) {
   return g.norm();
 }
 
+// The tight tolerance of the solver tests, relative to ‖∇E‖ at the start.
+// Two floors lie below it. The gradient's round-off: with tolerance 0, ‖∇E‖
+// stalls at 1e-14 to 2e-13 on the small scenes (1e-16 to 5e-13 of ‖∇E₀‖).
+// And a line search comparing energies resolves the Newton decrease
+// ~‖∇E‖²/λ only down to ‖∇E‖ ~ sqrt(ε E λ): newton on the plate with fixed
+// vertices (K = 4) sat at 3.5e-10 for five iterations. 1e-9 ‖∇E₀‖ is reached
+// on every scene of the tests by every second-order backend.
+constexpr double kRelativeTolerance = 1e-9;
+constexpr int kMaxIterations = 100;
+
+/// Options for a solve to kRelativeTolerance · ‖∇E(start)‖ on one thread.
+inline SolverOptions tight_options(const PathEnergy& e, const VectorXd& start, Backend backend = Backend::kNewton,
+                                   KinsolLinearSolver variant = KinsolLinearSolver::kDirect) {
+  SolverOptions o;
+  o.backend = backend;
+  o.kinsol_linear_solver = variant;
+  o.gradient_tolerance = kRelativeTolerance * gradient_norm(e, start);
+  o.max_iterations = kMaxIterations;
+  o.threads = 1;
+  return o;
+}
+
 inline void print_history(const std::string& name, const SolverSummary& s) {
   std::printf("%s: %s after %d iterations (%s), E = %.15g, |g| = %.3e (tolerance %.3e), %.3f s\n", name.c_str(),
               to_string(s.status).c_str(), s.iterations, s.message.c_str(), s.path_energy, s.gradient_norm,
