@@ -538,7 +538,8 @@ TEST(PathEnergyValue, NonFiniteUnknownsGiveInfinity) {
 // order, so it is bitwise independent of the thread count. Gradient and
 // Hessian entries collect the contributions of several faces and steps in an
 // order that depends on the schedule (one thread: step by step; several:
-// colour classes and step parities, or runs of steps when K >= 2 threads),
+// colour classes and step parities when K < threads, else runs of steps
+// with private sums for the shells between runs),
 // so they agree to round-off: 1e-14 of the largest entry (measured ~2e-16).
 // For a given thread count the result must be deterministic: repeated runs
 // are bitwise equal (a race shows there).
@@ -580,7 +581,8 @@ TEST(PathEnergyThreads, ResultsIndependentOfThreadCount) {
     int steps, threads;
   };
   for (const auto& [name, steps, threads] :
-       {Setting{"finger", 3, 2}, Setting{"plate", 3, 2}, Setting{"plate", 6, 3}, Setting{"hemisphere", 4, 2}}) {
+       {Setting{"finger", 3, 2}, Setting{"plate", 3, 2}, Setting{"plate", 6, 3}, Setting{"hemisphere", 4, 2},
+        Setting{"plate", 2, 3}, Setting{"hemisphere", 8, 3}}) {
     const PathCase& c = path_case(name);
     for (bool bending : {false, true}) {
       const std::string label = std::string(name) + " K = " + std::to_string(steps) + ", " + std::to_string(threads) +

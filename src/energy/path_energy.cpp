@@ -26,6 +26,17 @@ constexpr double kInfinity = std::numeric_limits<double>::infinity();
 enum class Order { kValue, kGradient, kHessian };
 }  // namespace
 
+// Where the derivatives of one evaluation are added. One shell's Hessian
+// columns and gradient entries may be redirected to private arrays, so that
+// two threads can add to that shell at the same time (see for_each_element).
+struct DerivativeTarget {
+  double* gradient = nullptr;
+  double* hessian = nullptr;  // the value array of the Hessian's pattern
+  int private_shell = -1;
+  double* private_gradient = nullptr;  // from the shell's first gradient entry
+  double* private_hessian = nullptr;   // from the first entry of the shell's first column
+};
+
 struct PathEnergy::Impl {
   Topology topology;
   Vertices start, end;
@@ -47,6 +58,9 @@ struct PathEnergy::Impl {
   mutable std::vector<Mat<3, 18>> ii_jacobian;
   mutable std::vector<Vec3> alpha;           // ∂W_bend/∂Δ of step k at (k−1) m + f
   mutable std::vector<double> w_mem, w_bend;  // per step and face
+  // Per thread: its private copies of the gradient and the Hessian columns
+  // of the shell it shares with the previous thread's run of steps.
+  mutable std::vector<std::vector<double>> shared_gradient, shared_hessian;
 
   int num_faces() const { return topology.num_faces(); }
   bool is_free_shell(int s) const { return s >= 1 && s < steps; }
@@ -77,13 +91,16 @@ struct PathEnergy::Impl {
   double evaluate(const Eigen::VectorXd& x, Order order, Eigen::VectorXd* grad, Eigen::SparseMatrix<double>* hess,
                   std::vector<EnergyTerms>* step_terms) const;
   void second_fundamental_forms(bool jacobians) const;
-  void element(int k, int f, Order order, Eigen::VectorXd* grad, double* hess) const;
-  void curvature_hessian(int s, int f, double* hess) const;
+  void element(int k, int f, Order order, const DerivativeTarget& target) const;
+  void curvature_hessian(int s, int f, const DerivativeTarget& target) const;
   template <class Element, class Curvature>
-  void for_each_element(const Element& element, const Curvature& curvature) const;
+  void for_each_element(const DerivativeTarget& target, const Element& element, const Curvature& curvature) const;
   template <int Sides, class Block>
-  void scatter_blocks(int f, int first_shell, double* hess, const Block& block) const;
-  void scatter_gradient(const Vec<36>& local, int f, int first_shell, Eigen::VectorXd& grad) const;
+  void scatter_blocks(int f, int first_shell, const DerivativeTarget& target, const Block& block) const;
+  void scatter_gradient(const Vec<36>& local, int f, int first_shell, const DerivativeTarget& target) const;
+  // The first Hessian entry of shell s's columns, and one past its last.
+  Eigen::Index shell_begin(int s) const { return layout.pattern.outerIndexPtr()[layout.index(s, 0, 0)]; }
+  Eigen::Index shell_end(int s) const { return layout.pattern.outerIndexPtr()[layout.index(s + 1, 0, 0)]; }
 };
 
 void PathEnergy::Impl::second_fundamental_forms(bool jacobians) const {
@@ -101,7 +118,7 @@ void PathEnergy::Impl::second_fundamental_forms(bool jacobians) const {
 
 // One step k (shells k−1 → k), one face f: value, and with `order` its gradient
 // and Hessian (all but the curvature of II, see curvature_hessian), scattered.
-void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad, double* hess) const {
+void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget& target) const {
   const int m = num_faces();
   const int e = (k - 1) * m + f;
   const detail::FaceStencil& s = stencils[f];
@@ -150,7 +167,7 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
     g.head<18>().noalias() -= jac_u.transpose() * w_d;
     g.tail<18>().noalias() += jac_d.transpose() * w_d;
   }
-  scatter_gradient(g, f, k - 1, *grad);
+  scatter_gradient(g, f, k - 1, target);
   if (!second) return;
 
   // Block (a, b) of Jᵀ (∂²E/∂z²) J, built per stencil vertex (no 36×36 matrix):
@@ -184,7 +201,7 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
     }
   // The Gram entries are quadratic: their curvature weighted by ∂E/∂ḡ, ∂E/∂g.
   const Mat3 curvature_u = kernels::Gram::vertex_weights(w_u), curvature_d = kernels::Gram::vertex_weights(w_g);
-  scatter_blocks<2>(f, k - 1, hess, [&](int sa, int a, int sb, int b) -> Mat3 {
+  scatter_blocks<2>(f, k - 1, target, [&](int sa, int a, int sb, int b) -> Mat3 {
     const VertexFactors& y = v[sb][b];
     Mat3 block = v[sa][a].D.transpose() * y.Yd;
     if (a < 3) {
@@ -201,60 +218,85 @@ void PathEnergy::Impl::element(int k, int f, Order order, Eigen::VectorXd* grad,
 // Shell s's share of the bending Hessian through the curvature of II: one
 // weighted Hessian per face for both steps it belongs to (+α as the deformed
 // shell of step s, −α as the undeformed shell of step s+1).
-void PathEnergy::Impl::curvature_hessian(int s, int f, double* hess) const {
+void PathEnergy::Impl::curvature_hessian(int s, int f, const DerivativeTarget& target) const {
   if (!face_has_free[f]) return;
   const int m = num_faces();
   const Vec3 weight = alpha[(s - 1) * m + f] - alpha[s * m + f];
   const Mat<18, 18> H = kernels::second_fundamental_form_hessian_upper(
       detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask, weight);
   const double factor = steps * material.eta;
-  scatter_blocks<1>(f, s, hess, [&](int, int a, int, int b) -> Mat3 {
+  scatter_blocks<1>(f, s, target, [&](int, int a, int, int b) -> Mat3 {
     return factor * (a <= b ? Mat3(H.block<3, 3>(3 * a, 3 * b)) : Mat3(H.block<3, 3>(3 * b, 3 * a).transpose()));
   });
 }
 
-// Calls element(k, f) for every step k and face f and then curvature(s, f)
-// for every free shell s and face f (after the elements of steps s and s+1,
-// whose α it needs), so that no two concurrent calls write the same entry of
-// the gradient or the Hessian.
+// Calls element(k, f, target) for every step k and face f and then
+// curvature(s, f, target) for every free shell s and face f (after the
+// elements of steps s and s+1, whose α it needs), so that no two concurrent
+// calls write the same entry of the gradient or the Hessian.
 template <class Element, class Curvature>
-void PathEnergy::Impl::for_each_element(const Element& element, const Curvature& curvature) const {
+void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const Element& element,
+                                        const Curvature& curvature) const {
   const int m = num_faces();
-  const auto all_faces = [m](const auto& body, int index) {
-    for (int f = 0; f < m; ++f) body(index, f);
+  const auto faces = [](const auto& body, int index, int from, int until, const DerivativeTarget& to) {
+    for (int f = from; f < until; ++f) body(index, f, to);
   };
   if (threads == 1) {
-    for (int k = 1; k <= steps; ++k) all_faces(element, k);
-    for (int s = 1; s < steps; ++s) all_faces(curvature, s);
-  } else if (steps >= 2 * threads) {
-    // Each thread takes a run of at least two consecutive steps. Runs share
-    // only the shell between them, which the later run's first step writes:
-    // those steps wait for one barrier. Two barriers in all, so the scheme
-    // stays fast when the cores are shared.
+    for (int k = 1; k <= steps; ++k) faces(element, k, 0, m, target);
+    for (int s = 1; s < steps; ++s) faces(curvature, s, 0, m, target);
+  } else if (steps >= threads) {
+    // Each thread takes a run of consecutive steps first..last. Two runs share
+    // only the shell first − 1 between them: the later thread adds to it in
+    // private arrays, summed in at the end, and the shell's curvature term
+    // (which needs the α of both runs, hence a barrier) is split by faces
+    // between the two threads. So every thread has the same work before each
+    // of the two barriers, whatever K.
+    shared_gradient.resize(threads);
+    shared_hessian.resize(threads);
+    std::vector<int> shared_shell(threads, -1);
 #pragma omp parallel num_threads(threads)
     {
       const int t = omp_get_thread_num(), count = omp_get_num_threads();
       const int first = 1 + t * steps / count, last = (t + 1) * steps / count;
-      for (int k = first + 1; k <= last; ++k) all_faces(element, k);
-      for (int s = first + 1; s < last; ++s) all_faces(curvature, s);
+      DerivativeTarget mine = target;
+      if (t > 0) {
+        const int s = shared_shell[t] = first - 1;
+        mine.private_shell = s;
+        shared_gradient[t].assign(target.gradient ? 3 * layout.num_free : 0, 0.0);
+        shared_hessian[t].assign(target.hessian ? shell_end(s) - shell_begin(s) : 0, 0.0);
+        mine.private_gradient = shared_gradient[t].data();
+        mine.private_hessian = shared_hessian[t].data();
+      }
+      for (int k = first; k <= last; ++k) faces(element, k, 0, m, mine);
+      for (int s = first; s < last; ++s) faces(curvature, s, 0, m, target);
 #pragma omp barrier
-      all_faces(element, first);
-      for (const int s : {first - 1, first})
-        if (is_free_shell(s)) all_faces(curvature, s);
+      if (t > 0) faces(curvature, first - 1, m / 2, m, mine);
+      if (last < steps) faces(curvature, last, 0, m / 2, target);
+#pragma omp barrier
+      for (int u = 1; u < count; ++u) {
+        const int s = shared_shell[u];
+        const std::vector<double>&g = shared_gradient[u], &h = shared_hessian[u];
+        const auto add = [](const std::vector<double>& from, double* to) {
+#pragma omp for schedule(static)
+          for (std::size_t i = 0; i < from.size(); ++i) to[i] += from[i];
+        };
+        if (!g.empty()) add(g, target.gradient + layout.index(s, 0, 0));
+        if (!h.empty()) add(h, target.hessian + shell_begin(s));
+      }
     }
   } else {
     // Few steps: steps of one parity and faces of one colour share no unknown.
     for (int parity = 1; parity >= 0; --parity)
-      for (const auto& faces : layout.colors) {
-        const int count = static_cast<int>(faces.size());
+      for (const auto& colour : layout.colors) {
+        const int count = static_cast<int>(colour.size());
         const int parity_steps = (steps - parity) / 2 + parity;  // steps k with k % 2 == parity, 1 <= k <= K
 #pragma omp parallel for schedule(dynamic, 8) num_threads(threads)
-        for (int e = 0; e < parity_steps * count; ++e) element(2 * (e / count) + 2 - parity, faces[e % count]);
+        for (int e = 0; e < parity_steps * count; ++e) element(2 * (e / count) + 2 - parity, colour[e % count], target);
       }
-    for (const auto& faces : layout.colors) {
-      const int count = static_cast<int>(faces.size());
+    for (const auto& colour : layout.colors) {
+      const int count = static_cast<int>(colour.size());
 #pragma omp parallel for schedule(dynamic, 8) num_threads(threads)
-      for (int e = 0; e < (steps - 1) * count; ++e) curvature(e / count + 1, faces[e % count]);
+      for (int e = 0; e < (steps - 1) * count; ++e) curvature(e / count + 1, colour[e % count], target);
     }
   }
 }
@@ -263,7 +305,8 @@ void PathEnergy::Impl::for_each_element(const Element& element, const Curvature&
 // vertices of face f over shells first_shell .. first_shell + Sides − 1 that
 // lands in the upper triangle; block() is evaluated only for those pairs.
 template <int Sides, class Block>
-void PathEnergy::Impl::scatter_blocks(int f, int first_shell, double* hess, const Block& block) const {
+void PathEnergy::Impl::scatter_blocks(int f, int first_shell, const DerivativeTarget& target,
+                                      const Block& block) const {
   const auto& st = stencils[f];
   const int slots = layout.stencil_slots;
   const int* outer = layout.pattern.outerIndexPtr();
@@ -276,9 +319,12 @@ void PathEnergy::Impl::scatter_blocks(int f, int first_shell, double* hess, cons
       const int b = free[j];
       if (b < 0) continue;
       // The three columns of vertex b; rows of the same shell follow those of the previous one.
-      double* const column[3] = {hess + outer[layout.index(column_shell, b, 0)],
-                                 hess + outer[layout.index(column_shell, b, 1)],
-                                 hess + outer[layout.index(column_shell, b, 2)]};
+      const bool redirected = column_shell == target.private_shell;
+      double* const base = redirected ? target.private_hessian : target.hessian;
+      const Eigen::Index begin = redirected ? shell_begin(column_shell) : 0;
+      double* const column[3] = {base + (outer[layout.index(column_shell, b, 0)] - begin),
+                                 base + (outer[layout.index(column_shell, b, 1)] - begin),
+                                 base + (outer[layout.index(column_shell, b, 2)] - begin)};
       const int previous = column_shell >= 2 ? 3 * layout.degree[b] : 0;
       for (int si = 0; si <= sj; ++si) {
         const int row_shell = first_shell + si;
@@ -301,14 +347,17 @@ void PathEnergy::Impl::scatter_blocks(int f, int first_shell, double* hess, cons
   }
 }
 
-void PathEnergy::Impl::scatter_gradient(const Vec<36>& local, int f, int first_shell, Eigen::VectorXd& grad) const {
+void PathEnergy::Impl::scatter_gradient(const Vec<36>& local, int f, int first_shell,
+                                        const DerivativeTarget& target) const {
   const auto& st = stencils[f];
   for (int side = 0; side < 2; ++side) {
     const int shell = first_shell + side;
     if (!is_free_shell(shell)) continue;
+    const bool redirected = shell == target.private_shell;
+    double* const shell_gradient = redirected ? target.private_gradient : target.gradient + layout.index(shell, 0, 0);
     for (int i = 0; i < layout.stencil_slots; ++i) {
       const int a = st.vertex[i] < 0 ? -1 : layout.free_index[st.vertex[i]];
-      if (a >= 0) grad.segment<3>(layout.index(shell, a, 0)) += local.segment<3>(18 * side + 3 * i);
+      if (a >= 0) Eigen::Map<Vec3>(shell_gradient + 3 * a) += local.segment<3>(18 * side + 3 * i);
     }
   }
 }
@@ -336,15 +385,19 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
     for (Eigen::Index i = 0; i < nnz; ++i) hess_values[i] = 0.0;
   }
 
+  DerivativeTarget target;
+  target.gradient = grad ? grad->data() : nullptr;
+  target.hessian = hess_values;
   if (order == Order::kValue) {
 #pragma omp parallel for schedule(static) num_threads(threads)
-    for (int e = 0; e < steps * m; ++e) element(e / m + 1, e % m, order, nullptr, nullptr);
+    for (int e = 0; e < steps * m; ++e) element(e / m + 1, e % m, order, target);
   } else {
     const bool curvature = order == Order::kHessian && bending;
-    for_each_element([&](int k, int f) { element(k, f, order, grad, hess_values); },
-                     [&](int shell, int f) {
-                       if (curvature) curvature_hessian(shell, f, hess_values);
-                     });
+    for_each_element(
+        target, [&](int k, int f, const DerivativeTarget& to) { element(k, f, order, to); },
+        [&](int shell, int f, const DerivativeTarget& to) {
+          if (curvature) curvature_hessian(shell, f, to);
+        });
   }
 
   // Sum in a fixed order, so the value does not depend on the thread count.
