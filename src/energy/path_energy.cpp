@@ -95,8 +95,8 @@ struct PathEnergy::Impl {
   void curvature_hessian(int s, int f, const DerivativeTarget& target) const;
   template <class Element, class Curvature>
   void for_each_element(const DerivativeTarget& target, const Element& element, const Curvature& curvature) const;
-  template <int Sides, class Block>
-  void scatter_blocks(int f, int first_shell, const DerivativeTarget& target, const Block& block) const;
+  template <int Sides, class Column>
+  void scatter_blocks(int f, int first_shell, const DerivativeTarget& target, const Column& column_blocks) const;
   void scatter_gradient(const Vec<36>& local, int f, int first_shell, const DerivativeTarget& target) const;
   // The first Hessian entry of shell s's columns, and one past its last.
   Eigen::Index shell_begin(int s) const { return layout.pattern.outerIndexPtr()[layout.index(s, 0, 0)]; }
@@ -171,22 +171,23 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
   if (!second) return;
 
   // Block (a, b) of Jᵀ (∂²E/∂z²) J, built per stencil vertex (no 36×36 matrix):
-  // Y_b = (∂²E/∂z²) J_b split by invariant, then block = J_aᵀ Y_b.
+  // Y_b = (∂²E/∂z²) J_b split by invariant, then the blocks of column vertex b
+  // for all row vertices a of one side at once, Jᵀ_side Y_b (18 rows: vectorised).
   const Mat3 Huu = K * Wm.hessian.topLeftCorner<3, 3>() + K_eta * Wb.hessian.topLeftCorner<3, 3>();
   const Mat3 Hug = K * Wm.hessian.topRightCorner<3, 3>(), Hgg = K * Wm.hessian.bottomRightCorner<3, 3>();
   const Mat3 Hud = K_eta * Wb.hessian.topRightCorner<3, 3>(), Hdd = K_eta * Wb.hessian.bottomRightCorner<3, 3>();
   const int slots = layout.stencil_slots;
   struct VertexFactors {
-    Mat3 D, Yu, Yg, Yd;
+    Mat3 Yu, Yg, Yd;
   };
   std::array<std::array<VertexFactors, 6>, 2> v;
   for (int side = 0; side < 2; ++side)
     for (int b = 0; b < slots; ++b) {
       VertexFactors& x = v[side][b];
-      x.D = side == 0 ? Mat3(-jac_u.block<3, 3>(0, 3 * b)) : Mat3(jac_d.block<3, 3>(0, 3 * b));
-      x.Yu.noalias() = Hud * x.D;
+      const Mat3 D = side == 0 ? Mat3(-jac_u.block<3, 3>(0, 3 * b)) : Mat3(jac_d.block<3, 3>(0, 3 * b));
+      x.Yu.noalias() = Hud * D;
       x.Yg.setZero();
-      x.Yd.noalias() = Hdd * x.D;
+      x.Yd.noalias() = Hdd * D;
       if (b >= 3) continue;
       if (side == 0) {
         const Mat3 G = gu.jacobian.block<3, 3>(0, 3 * b);
@@ -200,18 +201,26 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
       }
     }
   // The Gram entries are quadratic: their curvature weighted by ∂E/∂ḡ, ∂E/∂g.
-  const Mat3 curvature_u = kernels::Gram::vertex_weights(w_u), curvature_d = kernels::Gram::vertex_weights(w_g);
-  scatter_blocks<2>(f, k - 1, target, [&](int sa, int a, int sb, int b) -> Mat3 {
+  const std::array<Mat3, 2> curvature = {kernels::Gram::vertex_weights(w_u), kernels::Gram::vertex_weights(w_g)};
+  // Transposed Jacobians, one side's row vertices each: ∂Δ/∂q (all slots), ∂ḡ/∂q and ∂g/∂q (face slots).
+  const std::array<Mat<18, 3>, 2> JD = {-jac_u.transpose(), jac_d.transpose()};
+  const std::array<Mat<9, 3>, 2> JG = {gu.jacobian.transpose(), gd.jacobian.transpose()};
+  std::array<Mat<18, 3>, 2> strip;  // the blocks of the current column vertex, per row side
+  scatter_blocks<2>(f, k - 1, target, [&](int sb, int b) {
     const VertexFactors& y = v[sb][b];
-    Mat3 block = v[sa][a].D.transpose() * y.Yd;
-    if (a < 3) {
-      if (sa == 0)
-        block.noalias() += gu.jacobian.block<3, 3>(0, 3 * a).transpose() * y.Yu;
+    for (int sa = 0; sa <= sb; ++sa) {
+      if (!is_free_shell(k - 1 + sa)) continue;
+      if (bending)
+        strip[sa].noalias() = JD[sa] * y.Yd;
       else
-        block.noalias() += gd.jacobian.block<3, 3>(0, 3 * a).transpose() * y.Yg;
-      if (sa == sb && b < 3) block.diagonal().array() += (sa == 0 ? curvature_u : curvature_d)(a, b);
+        strip[sa].setZero();
+      strip[sa].topRows<9>().noalias() += JG[sa] * (sa == 0 ? y.Yu : y.Yg);
     }
-    return block;
+    return [&strip, &curvature, sb, b](int sa, int a) -> Mat3 {
+      Mat3 block = strip[sa].middleRows<3>(3 * a);
+      if (sa == sb && a < 3 && b < 3) block.diagonal().array() += curvature[sa](a, b);
+      return block;
+    };
   });
 }
 
@@ -221,12 +230,14 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
 void PathEnergy::Impl::curvature_hessian(int s, int f, const DerivativeTarget& target) const {
   if (!face_has_free[f]) return;
   const int m = num_faces();
-  const Vec3 weight = alpha[(s - 1) * m + f] - alpha[s * m + f];
+  // The Hessian is linear in the weight: K η folded in.
+  const Vec3 weight = (steps * material.eta) * (alpha[(s - 1) * m + f] - alpha[s * m + f]);
   const Mat<18, 18> H = kernels::second_fundamental_form_hessian_upper(
       detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask, weight);
-  const double factor = steps * material.eta;
-  scatter_blocks<1>(f, s, target, [&](int, int a, int, int b) -> Mat3 {
-    return factor * (a <= b ? Mat3(H.block<3, 3>(3 * a, 3 * b)) : Mat3(H.block<3, 3>(3 * b, 3 * a).transpose()));
+  scatter_blocks<1>(f, s, target, [&H](int, int b) {
+    return [&H, b](int, int a) -> Mat3 {
+      return a <= b ? Mat3(H.block<3, 3>(3 * a, 3 * b)) : Mat3(H.block<3, 3>(3 * b, 3 * a).transpose());
+    };
   });
 }
 
@@ -301,12 +312,13 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
   }
 }
 
-// Adds block(side_a, slot_a, side_b, slot_b) for every pair of stencil
-// vertices of face f over shells first_shell .. first_shell + Sides − 1 that
-// lands in the upper triangle; block() is evaluated only for those pairs.
-template <int Sides, class Block>
+// Adds the block (side_a, slot_a) × (side_b, slot_b) for every pair of
+// stencil vertices of face f over shells first_shell .. first_shell + Sides − 1
+// that lands in the upper triangle: column(side_b, slot_b) is called once per
+// free column vertex and returns block(side_a, slot_a), evaluated only for those pairs.
+template <int Sides, class Column>
 void PathEnergy::Impl::scatter_blocks(int f, int first_shell, const DerivativeTarget& target,
-                                      const Block& block) const {
+                                      const Column& column_blocks) const {
   const auto& st = stencils[f];
   const int slots = layout.stencil_slots;
   const int* outer = layout.pattern.outerIndexPtr();
@@ -315,13 +327,14 @@ void PathEnergy::Impl::scatter_blocks(int f, int first_shell, const DerivativeTa
   for (int sj = 0; sj < Sides; ++sj) {
     const int column_shell = first_shell + sj;
     if (!is_free_shell(column_shell)) continue;
+    const bool redirected = column_shell == target.private_shell;
+    double* const base = redirected ? target.private_hessian : target.hessian;
+    const Eigen::Index begin = redirected ? shell_begin(column_shell) : 0;
     for (int j = 0; j < slots; ++j) {
       const int b = free[j];
       if (b < 0) continue;
+      const auto block = column_blocks(sj, j);
       // The three columns of vertex b; rows of the same shell follow those of the previous one.
-      const bool redirected = column_shell == target.private_shell;
-      double* const base = redirected ? target.private_hessian : target.hessian;
-      const Eigen::Index begin = redirected ? shell_begin(column_shell) : 0;
       double* const column[3] = {base + (outer[layout.index(column_shell, b, 0)] - begin),
                                  base + (outer[layout.index(column_shell, b, 1)] - begin),
                                  base + (outer[layout.index(column_shell, b, 2)] - begin)};
@@ -333,7 +346,7 @@ void PathEnergy::Impl::scatter_blocks(int f, int first_shell, const DerivativeTa
           const int a = free[i];
           if (a < 0 || (si == sj && a > b)) continue;
           const int offset = (si == sj ? previous : 0) + 3 * layout.rank[f][6 * i + j];
-          const Mat3 values = block(si, i, sj, j);
+          const Mat3 values = block(si, i);
           if (si == sj && a == b) {  // the vertex's own block: its upper triangle only
             for (int c = 0; c < 3; ++c)
               for (int r = 0; r <= c; ++r) column[c][offset + r] += values(r, c);
