@@ -203,9 +203,14 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
   // The Gram entries are quadratic: their curvature weighted by ∂E/∂ḡ, ∂E/∂g.
   const std::array<Mat3, 2> curvature = {kernels::Gram::vertex_weights(w_u), kernels::Gram::vertex_weights(w_g)};
   // Transposed Jacobians, one side's row vertices each: ∂Δ/∂q (all slots), ∂ḡ/∂q and ∂g/∂q (face slots).
-  const std::array<Mat<18, 3>, 2> JD = {-jac_u.transpose(), jac_d.transpose()};
-  const std::array<Mat<9, 3>, 2> JG = {gu.jacobian.transpose(), gd.jacobian.transpose()};
-  std::array<Mat<18, 3>, 2> strip;  // the blocks of the current column vertex, per row side
+  // Their rows are padded with zeros to a multiple of 4, so that the products use full AVX packets.
+  std::array<Mat<20, 3>, 2> JD;
+  std::array<Mat<12, 3>, 2> JG;
+  JD[0] << -jac_u.transpose(), Mat<2, 3>::Zero();
+  JD[1] << jac_d.transpose(), Mat<2, 3>::Zero();
+  JG[0] << gu.jacobian.transpose(), Mat3::Zero();
+  JG[1] << gd.jacobian.transpose(), Mat3::Zero();
+  std::array<Mat<20, 3>, 2> strip;  // the blocks of the current column vertex, per row side
   scatter_blocks<2>(f, k - 1, target, [&](int sb, int b) {
     const VertexFactors& y = v[sb][b];
     for (int sa = 0; sa <= sb; ++sa) {
@@ -214,7 +219,7 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
         strip[sa].noalias() = JD[sa] * y.Yd;
       else
         strip[sa].setZero();
-      strip[sa].topRows<9>().noalias() += JG[sa] * (sa == 0 ? y.Yu : y.Yg);
+      strip[sa].topRows<12>().noalias() += JG[sa] * (sa == 0 ? y.Yu : y.Yg);
     }
     return [&strip, &curvature, sb, b](int sa, int a) -> Mat3 {
       Mat3 block = strip[sa].middleRows<3>(3 * a);
