@@ -44,13 +44,26 @@ void subtract_congruence(const SlotBlocks& J, const Mat3& S, const std::array<in
   }
 }
 
+// [e]× M (each column crossed with e) and M [e]× (each row crossed with e, from
+// xᵀ[e]× = (x × e)ᵀ): products with a cross-product matrix in 18 multiplications.
+Mat3 cross_times(const Vec3& e, const Mat3& M) {
+  Mat3 out;
+  for (int j = 0; j < 3; ++j) out.col(j) = e.cross(M.col(j));
+  return out;
+}
+Mat3 times_cross(const Mat3& M, const Vec3& e) {
+  Mat3 out;
+  for (int r = 0; r < 3; ++r) out.row(r) = M.row(r).cross(e.transpose());
+  return out;
+}
+
 // The unit normal of the triangle on slots (a, b, c) of a stencil, z = (q_b − q_a) × (q_c − q_a).
 struct TriangleNormal {
   std::array<int, 3> slots{0, 1, 2};
   Vec3 n = Vec3::Zero();
   double length = 0.0;     // |z| = twice the area
-  std::array<Mat3, 3> dz;  // ∂z/∂q on the three slots
-  std::array<Mat3, 3> dn;  // ∂n/∂q = (I − n nᵀ) ∂z/∂q / |z|
+  std::array<Vec3, 3> e;   // ∂z/∂q = [e]× on the three slots
+  std::array<Mat3, 3> dn;  // ∂n/∂q = (I − n nᵀ) [e]× / |z| = ([e]× − n (n × e)ᵀ) / |z|
 
   TriangleNormal() = default;
   TriangleNormal(const Vec<18>& q, int a, int b, int c, bool derivatives) : slots{a, b, c} {
@@ -59,9 +72,8 @@ struct TriangleNormal {
     length = z.norm();
     n = z / length;
     if (!derivatives) return;
-    dz = {cross_matrix(pc - pb), cross_matrix(pa - pc), cross_matrix(pb - pa)};
-    const Mat3 projection = (Mat3::Identity() - n * n.transpose()) / length;
-    for (int k = 0; k < 3; ++k) dn[k].noalias() = projection * dz[k];
+    e = {pc - pb, pa - pc, pb - pa};
+    for (int k = 0; k < 3; ++k) dn[k] = (cross_matrix(e[k]) - n * n.cross(e[k]).transpose()) / length;
   }
 
   void add_jacobian(SlotBlocks& J) const {
@@ -75,9 +87,9 @@ struct TriangleNormal {
     const Mat3 S = normalisation_curvature(w, n, length);
     for (int k = 0; k < 3; ++k) {
       add_block(H, slots[k], slots[(k + 1) % 3], -W);
-      const Mat3 JkS = dz[k].transpose() * S;
+      const Mat3 JkS = cross_times(e[k], S);  // −[e_k]×ᵀ S, S symmetric
       for (int l = 0; l < 3; ++l)
-        if (slots[k] <= slots[l]) H.block<3, 3>(3 * slots[k], 3 * slots[l]).noalias() -= JkS * dz[l];
+        if (slots[k] <= slots[l]) H.block<3, 3>(3 * slots[k], 3 * slots[l]) += times_cross(JkS, e[l]);
     }
   }
 };

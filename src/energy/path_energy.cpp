@@ -221,11 +221,9 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
         strip[sa].setZero();
       strip[sa].topRows<12>().noalias() += JG[sa] * (sa == 0 ? y.Yu : y.Yg);
     }
-    return [&strip, &curvature, sb, b](int sa, int a) -> Mat3 {
-      Mat3 block = strip[sa].middleRows<3>(3 * a);
-      if (sa == sb && a < 3 && b < 3) block.diagonal().array() += curvature[sa](a, b);
-      return block;
-    };
+    if (b < 3)
+      for (int a = 0; a < 3; ++a) strip[sb].block<3, 3>(3 * a, 0).diagonal().array() += curvature[sb](a, b);
+    return [&strip](int sa, int a) { return strip[sa].middleRows<3>(3 * a); };
   });
 }
 
@@ -351,13 +349,12 @@ void PathEnergy::Impl::scatter_blocks(int f, int first_shell, const DerivativeTa
           const int a = free[i];
           if (a < 0 || (si == sj && a > b)) continue;
           const int offset = (si == sj ? previous : 0) + 3 * layout.rank[f][6 * i + j];
-          const Mat3 values = block(si, i);
+          const auto values = block(si, i);  // a 3 by 3 matrix or a view of one
           if (si == sj && a == b) {  // the vertex's own block: its upper triangle only
             for (int c = 0; c < 3; ++c)
               for (int r = 0; r <= c; ++r) column[c][offset + r] += values(r, c);
           } else {
-            for (int c = 0; c < 3; ++c)
-              for (int r = 0; r < 3; ++r) column[c][offset + r] += values(r, c);
+            for (int c = 0; c < 3; ++c) Eigen::Map<Vec3>(column[c] + offset) += values.col(c);
           }
         }
       }
