@@ -183,12 +183,18 @@ Mat<18, 18> second_fundamental_form_hessian_upper(const Vec<18>& q, const Neighb
     const std::array<std::pair<int, double>, 3> coef{{{next, 2.0 * alpha[prev]},
                                                       {i, -2.0 * (alpha[prev] + alpha[next])},
                                                       {prev, 2.0 * alpha[next]}}};
-    for (const auto& [slot, c] : coef)
-      for (int t : {0, 1, 2, 3 + i}) {
-        const Mat3 term = c * normals.dN[i][t].transpose();  // block (t, slot); its mirror is block (slot, t)
-        add_block(H, t, slot, term);
-        if (t == slot) H.block<3, 3>(3 * t, 3 * t) += term.transpose();
+    // Block (t, slot) gets c (∂N_i/∂q_t)ᵀ, kept as the upper one of it and its mirror.
+    for (int t : {0, 1, 2, 3 + i}) {
+      const Mat3& dN = normals.dN[i][t];
+      for (const auto& [slot, c] : coef) {
+        if (t < slot)
+          H.block<3, 3>(3 * t, 3 * slot) += c * dN.transpose();
+        else if (t > slot)
+          H.block<3, 3>(3 * slot, 3 * t) += c * dN;
+        else
+          H.block<3, 3>(3 * t, 3 * t) += c * (dN + dN.transpose());
       }
+    }
   }
   normals.add_hessian(w, H);
   return H;
