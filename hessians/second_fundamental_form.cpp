@@ -123,8 +123,9 @@ struct EdgeNormals {
       if (!derivatives) continue;
       neighbor[i].add_jacobian(dm[i]);
       const Mat3 projection = (Mat3::Identity() - N[i] * N[i].transpose()) / length[i];
-      dN[i].fill(Mat3::Zero());
       for (int t : {0, 1, 2, 3 + i}) dN[i][t].noalias() = projection * dm[i][t];
+      for (int j = 0; j < 3; ++j)
+        if (j != i) dN[i][3 + j].setZero();  // the other neighbours' slots
     }
   }
 

@@ -170,36 +170,12 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
   scatter_gradient(g, f, k - 1, target);
   if (!second) return;
 
-  // Block (a, b) of Jᵀ (∂²E/∂z²) J, built per stencil vertex (no 36×36 matrix):
-  // Y_b = (∂²E/∂z²) J_b split by invariant, then the blocks of column vertex b
-  // for all row vertices a of one side at once, Jᵀ_side Y_b (18 rows: vectorised).
+  // Block (a, b) of Jᵀ (∂²E/∂z²) J, built per column vertex b (no 36×36 matrix):
+  // Y_b = (∂²E/∂z²) J_b split by invariant, then the blocks of all row vertices
+  // a of one side at once, J_sideᵀ Y_b. Every product has 12 or 20 rows (vectorised).
   const Mat3 Huu = K * Wm.hessian.topLeftCorner<3, 3>() + K_eta * Wb.hessian.topLeftCorner<3, 3>();
   const Mat3 Hug = K * Wm.hessian.topRightCorner<3, 3>(), Hgg = K * Wm.hessian.bottomRightCorner<3, 3>();
   const Mat3 Hud = K_eta * Wb.hessian.topRightCorner<3, 3>(), Hdd = K_eta * Wb.hessian.bottomRightCorner<3, 3>();
-  const int slots = layout.stencil_slots;
-  struct VertexFactors {
-    Mat3 Yu, Yg, Yd;
-  };
-  std::array<std::array<VertexFactors, 6>, 2> v;
-  for (int side = 0; side < 2; ++side)
-    for (int b = 0; b < slots; ++b) {
-      VertexFactors& x = v[side][b];
-      const Mat3 D = side == 0 ? Mat3(-jac_u.block<3, 3>(0, 3 * b)) : Mat3(jac_d.block<3, 3>(0, 3 * b));
-      x.Yu.noalias() = Hud * D;
-      x.Yg.setZero();
-      x.Yd.noalias() = Hdd * D;
-      if (b >= 3) continue;
-      if (side == 0) {
-        const Mat3 G = gu.jacobian.block<3, 3>(0, 3 * b);
-        x.Yu.noalias() += Huu * G;
-        x.Yg.noalias() += Hug.transpose() * G;
-        x.Yd.noalias() += Hud.transpose() * G;
-      } else {
-        const Mat3 G = gd.jacobian.block<3, 3>(0, 3 * b);
-        x.Yu.noalias() += Hug * G;
-        x.Yg.noalias() += Hgg * G;
-      }
-    }
   // The Gram entries are quadratic: their curvature weighted by ∂E/∂ḡ, ∂E/∂g.
   const std::array<Mat3, 2> curvature = {kernels::Gram::vertex_weights(w_u), kernels::Gram::vertex_weights(w_g)};
   // Transposed Jacobians, one side's row vertices each: ∂Δ/∂q (all slots), ∂ḡ/∂q and ∂g/∂q (face slots).
@@ -210,16 +186,36 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
   JD[1] << jac_d.transpose(), Mat<2, 3>::Zero();
   JG[0] << gu.jacobian.transpose(), Mat3::Zero();
   JG[1] << gd.jacobian.transpose(), Mat3::Zero();
+  // Y_bᵀ = J_bᵀ (∂²E/∂z²) per invariant, for all stencil vertices b of a side (3 rows each);
+  // membrane and bending share no (g, Δ) term.
+  struct SideFactors {
+    Mat<20, 3> u, g, d;
+  };
+  std::array<SideFactors, 2> y;
+  for (int side = 0; side < 2; ++side) {
+    SideFactors& x = y[side];
+    x.u.noalias() = JD[side] * Hud.transpose();
+    x.g.setZero();
+    x.d.noalias() = JD[side] * Hdd.transpose();
+    if (side == 0) {
+      x.u.topRows<12>().noalias() += JG[0] * Huu.transpose();
+      x.g.topRows<12>().noalias() = JG[0] * Hug;
+      x.d.topRows<12>().noalias() += JG[0] * Hud;
+    } else {
+      x.u.topRows<12>().noalias() += JG[1] * Hug.transpose();
+      x.g.topRows<12>().noalias() = JG[1] * Hgg.transpose();
+    }
+  }
   std::array<Mat<20, 3>, 2> strip;  // the blocks of the current column vertex, per row side
   scatter_blocks<2>(f, k - 1, target, [&](int sb, int b) {
-    const VertexFactors& y = v[sb][b];
+    const SideFactors& x = y[sb];
     for (int sa = 0; sa <= sb; ++sa) {
       if (!is_free_shell(k - 1 + sa)) continue;
       if (bending)
-        strip[sa].noalias() = JD[sa] * y.Yd;
+        strip[sa].noalias() = JD[sa] * x.d.middleRows<3>(3 * b).transpose();
       else
         strip[sa].setZero();
-      strip[sa].topRows<12>().noalias() += JG[sa] * (sa == 0 ? y.Yu : y.Yg);
+      strip[sa].topRows<12>().noalias() += JG[sa] * (sa == 0 ? x.u : x.g).middleRows<3>(3 * b).transpose();
     }
     if (b < 3)
       for (int a = 0; a < 3; ++a) strip[sb].block<3, 3>(3 * a, 0).diagonal().array() += curvature[sb](a, b);
