@@ -259,8 +259,9 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
     // only the shell first − 1 between them: the later thread adds to it in
     // private arrays, summed in at the end, and the shell's curvature term
     // (which needs the α of both runs, hence a barrier) is split by faces
-    // between the two threads. So every thread has the same work before each
-    // of the two barriers, whatever K.
+    // between the two threads. With 2 threads and even K both threads have the
+    // same work before each of the two barriers (finger, K = 8: equal
+    // instruction counts to 0.1 %); runs of unequal length differ by one step.
     shared_gradient.resize(threads);
     shared_hessian.resize(threads);
     std::vector<int> shared_shell(threads, -1);
