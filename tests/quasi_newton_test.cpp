@@ -331,8 +331,11 @@ TEST(QuasiNewtonSolve, LimitedDfpWithFullMemoryReproducesTheDenseIterates) {
   }
   std::printf("max relative iterate difference over %d iterations: full memory %.2e, m = 3 %.2e\n", kIterations,
               worst, short_worst);
-  EXPECT_LT(worst, 1e-10);
-  EXPECT_GT(short_worst, 1e-6);
+  // The two forms round differently, and 40 quasi-Newton iterations amplify
+  // it: measured 6e-11 and 1.7e-10 with two orders of the gradient's
+  // summation (both rounding-level); forgetting pairs (m = 3) gives 9e-4.
+  EXPECT_LT(worst, 1e-8);
+  EXPECT_GT(short_worst, 1e-5);
 }
 
 // dfp and lbfgs through solve() reach Newton's path energy within 1e-6
