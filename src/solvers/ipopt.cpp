@@ -57,8 +57,6 @@
 #include <coin/IpOrigIpoptNLP.hpp>
 #include <coin/IpTNLP.hpp>
 #include <coin/IpTNLPAdapter.hpp>
-#include <dlfcn.h>
-
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 #include <cmath>
@@ -76,12 +74,6 @@ namespace {
 
 using Ipopt::Index;
 using Ipopt::Number;
-
-std::string format(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.3e", value);
-  return buffer;
-}
 
 // ---------------------------------------------------------------------------
 // The gauge: J (x − x⁰) = 0, J sparse with constant entries (see the top).
@@ -492,12 +484,6 @@ const char* status_name(Ipopt::ApplicationReturnStatus status) {
   return "an unknown status";
 }
 
-// CHOLMOD and MUMPS run in OpenBLAS, whose thread pool does not follow OpenMP.
-void set_blas_threads(int threads) {
-  using SetThreads = void (*)(int);
-  if (threads <= 0) return;
-  if (const auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(threads);
-}
 
 
 // An application whose console is silent while the options are set

@@ -92,12 +92,6 @@ constexpr double kNegligibleShift = 1e-8;  // relative to max |diag H|
 constexpr int kMaxShiftIncreases = 40;
 constexpr double kEnergyRoundOff = 1e-13;  // relative: rises of E below this are round-off
 
-std::string format(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.3e", value);
-  return buffer;
-}
-
 Eigen::Map<Eigen::VectorXd> view(N_Vector v) { return {N_VGetArrayPointer(v), N_VGetLength(v)}; }
 
 // Owners of the SUNDIALS objects.
@@ -561,6 +555,7 @@ void KinsolMinimizer::finish_stationary() {
 }  // namespace
 
 void minimize_kinsol(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x) {
+  set_blas_threads(options.threads);
   KinsolMinimizer(monitor, options, x).run();
 }
 

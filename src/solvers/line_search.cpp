@@ -1,5 +1,7 @@
 #include "solvers/line_search.h"
 
+#include "solvers/monitor.h"  // format
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -39,12 +41,6 @@ double zoom_trial(const Point& lo, const Point& hi) {
   if (!std::isfinite(t)) t = 0.5 * (lo.t + hi.t);
   const double a = std::min(lo.t, hi.t), b = std::max(lo.t, hi.t), width = b - a;
   return std::clamp(t, a + 0.1 * width, b - 0.1 * width);
-}
-
-std::string format(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.3e", value);
-  return buffer;
 }
 
 class Search {

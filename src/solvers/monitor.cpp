@@ -1,9 +1,24 @@
 #include "solvers/monitor.h"
 
+#include <dlfcn.h>
+
 #include <cmath>
+#include <cstdio>
 #include <shellnewton/errors.h>
 
 namespace shellnewton::detail {
+
+std::string format(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3e", value);
+  return text;
+}
+
+void set_blas_threads(int threads) {
+  using SetThreads = void (*)(int);
+  if (threads <= 0) return;
+  if (const auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(threads);
+}
 
 SolveMonitor::SolveMonitor(PathEnergy& energy, const SolverOptions& options, SolverSummary& summary)
     : energy_(energy), options_(options), summary_(summary) {

@@ -3,6 +3,7 @@
 // iteration history, the progress callback, and the summary at the end.
 
 #include <chrono>
+#include <string>
 #include <shellnewton/solver.h>
 
 namespace shellnewton::detail {
@@ -56,6 +57,13 @@ class SolveMonitor {
   SolverSummary& summary_;
   Clock::time_point start_ = Clock::now();
 };
+
+/// A number in a solver's message: scientific notation, 4 significant digits.
+std::string format(double value);
+
+/// CHOLMOD and MUMPS run in OpenBLAS, whose thread pool does not follow
+/// OpenMP: gives it `threads` threads (0: leaves it alone).
+void set_blas_threads(int threads);
 
 // The backends. Each minimises E from x, reporting through the monitor.
 void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);

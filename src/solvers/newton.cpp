@@ -45,8 +45,6 @@
 // judged by ‖∇E‖ instead, and accepted if it decreases it. When neither E
 // nor ‖∇E‖ can be decreased, the solve reports line_search_failed.
 
-#include <dlfcn.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -65,12 +63,6 @@ constexpr double kEnergyRoundOff = 1e-14;  // relative change of E below its rou
 constexpr int kMaxShiftIncreases = 40;
 constexpr double kRetryRatio = 0.25;  // after an indefinite exact Hessian, ‖∇E‖ must fall this much before the next try
 
-std::string format(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.3e", value);
-  return buffer;
-}
-
 // Factorises H + τI for the first τ of the sequence τ₀ = `shift`,
 // max(4τ₀, β), 4 max(4τ₀, β), … (at most `attempts` of them) for which
 // Cholesky succeeds; `shift` is left at that τ, or at the last one tried.
@@ -87,13 +79,6 @@ bool factorize_shifted(SolveMonitor& monitor, SparseCholesky& cholesky, const Ei
 
 }  // namespace
 
-// CHOLMOD's supernodal factorisation runs in OpenBLAS, whose own thread pool
-// does not follow OpenMP: give it the solver's thread count.
-static void set_blas_threads(int threads) {
-  using SetThreads = void (*)(int);
-  if (threads <= 0) return;
-  if (const auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(threads);
-}
 
 void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x) {
   set_blas_threads(options.threads);

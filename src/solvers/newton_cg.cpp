@@ -79,12 +79,6 @@ constexpr double kResolvedDecrease = 1e-12;  // relative to |E|: below, E differ
 constexpr double kStepRoundOff = 1e-15;      // relative to max |x_i|: a smaller step leaves x as it is
 constexpr int kMaxCgIterations = 1000;
 
-std::string format(double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%.3e", value);
-  return text;
-}
-
 // Finishes the solve when ‖∇E‖ meets the tolerance or the iteration limit is
 // passed (the messages are the newton backend's); true when it did.
 bool finished(SolveMonitor& monitor, int iteration, int max_iterations, double energy, double gradient_norm) {

@@ -44,12 +44,6 @@ constexpr int kDefaultMemory = 10;
 // 8 n² bytes for the dense inverse: 200 MB at this size.
 constexpr Eigen::Index kMaxDenseUnknowns = 5000;
 
-std::string format(double value) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.3e", value);
-  return buffer;
-}
-
 // The last `memory` pairs, oldest first, and H₀'s scale γ.
 class LimitedMemory : public InverseHessianApproximation {
  protected:
