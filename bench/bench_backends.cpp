@@ -41,21 +41,8 @@ const BenchScene kScenes[] = {
     {"cactus", "cactus/cactus0.ply", "cactus/cactus1.ply", "cactus/cactus_fixed.txt", 1e-3},
 };
 
-std::vector<std::string> split(const std::string& list) {
-  std::vector<std::string> items;
-  std::stringstream in(list);
-  for (std::string item; std::getline(in, item, ',');)
-    if (!item.empty()) items.push_back(item);
-  return items;
-}
-
 PathEnergy load(const BenchScene& scene, const std::string& data) {
-  const Mesh a = read_mesh(data + "/" + scene.start), b = read_mesh(data + "/" + scene.end);
-  const Topology topology = build_topology(a.faces, static_cast<int>(a.vertices.rows()), scene.start);
-  Material material;
-  material.eta = scene.eta;
-  return PathEnergy(topology, a.vertices, b.vertices, 8, material,
-                    read_vertex_indices(data + "/" + scene.fixed, topology.num_vertices));
+  return bench::load_path(data, scene.start, scene.end, scene.fixed, scene.eta, 8);
 }
 
 /// The solver options of a backend label ("kinsol-krylov": kinsol with Newton–Krylov).
@@ -139,12 +126,12 @@ int main(int argc, char** argv) {
   csv << "scene,backend,status,iterations,hessian_evaluations,linear_solves,factorizations,krylov_iterations,"
          "wall_seconds,seconds_per_iteration,final_gradient_norm,path_energy,paper_criterion_seconds\n";
   try {
-    for (const std::string& scene_name : split(given["scenes"])) {
+    for (const std::string& scene_name : bench::split(given["scenes"])) {
       const BenchScene* scene = nullptr;
       for (const BenchScene& s : kScenes)
         if (s.name == scene_name) scene = &s;
       if (!scene) throw InputError("unknown scene '" + scene_name + "' (known: finger, cactus)");
-      for (const std::string& backend : split(given["backends"])) {
+      for (const std::string& backend : bench::split(given["backends"])) {
         const nlohmann::json r = run(*scene, backend, given["data"], threads, rtol, max_iterations, minutes);
         runs.push_back(r);
         std::printf("%s %s: %s after %d iterations, %ld Hessians, %ld solves, %ld factorisations, %ld Krylov; "

@@ -22,12 +22,7 @@ int main(int argc, char** argv) {
   const std::string data = options_given["data"], out = options_given["out"];
   const int threads = std::stoi(options_given["threads"]);
   using namespace shellnewton;
-  const Mesh a = read_mesh(data + "/finger/finger0.ply"), b = read_mesh(data + "/finger/finger1.ply");
-  const Topology topology = build_topology(a.faces, static_cast<int>(a.vertices.rows()), "finger0.ply");
-  Material material;
-  material.eta = 1e-4;
-  PathEnergy path(topology, a.vertices, b.vertices, 8, material,
-                  read_vertex_indices(data + "/finger/finger_fixed.txt", topology.num_vertices));
+  PathEnergy path = bench::fixed_base_finger(data);
   Eigen::VectorXd x = path.linear_interpolation(), grad;
   path.set_threads(threads);
   const double initial_norm = (path.gradient(x, grad), grad.norm());

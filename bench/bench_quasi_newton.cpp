@@ -26,13 +26,6 @@ namespace {
 
 using namespace shellnewton;
 
-std::vector<std::string> split(const std::string& list) {
-  std::vector<std::string> items;
-  std::stringstream in(list);
-  for (std::string item; std::getline(in, item, ',');) items.push_back(item);
-  return items;
-}
-
 struct Run {
   Backend backend;
   int memory;
@@ -88,18 +81,13 @@ int main(int argc, char** argv) {
   const std::string data = given["data"], out = given["out"];
   const double cap_seconds = 60 * std::stod(given["minutes"]);
   const int steps = std::stoi(given["steps"]), threads = std::stoi(given["threads"]);
-  const Mesh a = read_mesh(data + "/finger/finger0.ply"), b = read_mesh(data + "/finger/finger1.ply");
-  const Topology topology = build_topology(a.faces, static_cast<int>(a.vertices.rows()), "finger0.ply");
-  Material material;
-  material.eta = 1e-4;
-  const std::vector<int> fixed = read_vertex_indices(data + "/finger/finger_fixed.txt", topology.num_vertices);
 
   std::vector<Run> runs;
-  for (const std::string& method : split(given["methods"]))
-    for (const std::string& memory : split(given["memory"])) runs.push_back({backend_from_string(method), std::stoi(memory), {}});
+  for (const std::string& method : bench::split(given["methods"]))
+    for (const std::string& memory : bench::split(given["memory"])) runs.push_back({backend_from_string(method), std::stoi(memory), {}});
 
   auto run = [&](Run& r) {
-    PathEnergy path(topology, a.vertices, b.vertices, steps, material, fixed);
+    PathEnergy path = bench::fixed_base_finger(data, steps);
     Eigen::VectorXd x = path.linear_interpolation();
     SolverOptions options;
     options.backend = r.backend;

@@ -6,7 +6,11 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <shellnewton/mesh.h>
+#include <shellnewton/path_energy.h>
+#include <sstream>
 #include <string>
+#include <vector>
 
 namespace shellnewton::bench {
 
@@ -35,6 +39,31 @@ inline std::map<std::string, std::string> parse_options(int argc, char** argv,
     std::filesystem::remove(probe, ec);
   }
   return defaults;
+}
+
+/// The comma-separated items of `list` ("a,b,c"), empty ones dropped.
+inline std::vector<std::string> split(const std::string& list) {
+  std::vector<std::string> items;
+  std::stringstream in(list);
+  for (std::string item; std::getline(in, item, ',');)
+    if (!item.empty()) items.push_back(item);
+  return items;
+}
+
+/// The path energy of a bundled scene: meshes and fixed-vertex file relative to `data`.
+inline PathEnergy load_path(const std::string& data, const std::string& start, const std::string& end,
+                            const std::string& fixed, double eta, int steps) {
+  const Mesh a = read_mesh(data + "/" + start), b = read_mesh(data + "/" + end);
+  const Topology topology = build_topology(a.faces, static_cast<int>(a.vertices.rows()), start);
+  Material material;
+  material.eta = eta;
+  return PathEnergy(topology, a.vertices, b.vertices, steps, material,
+                    read_vertex_indices(data + "/" + fixed, topology.num_vertices));
+}
+
+/// The finger with fixed base, η = 1e-4: the scene of the solver benchmarks.
+inline PathEnergy fixed_base_finger(const std::string& data, int steps = 8) {
+  return load_path(data, "finger/finger0.ply", "finger/finger1.ply", "finger/finger_fixed.txt", 1e-4, steps);
 }
 
 }  // namespace shellnewton::bench
