@@ -58,6 +58,7 @@ int main(int argc, char** argv) {
       {"message", s.message},
       {"iterations", s.iterations},
       {"factorizations", s.factorizations},
+      {"cg_iterations", s.krylov_iterations},
       {"hessian_evaluations", s.hessian_evaluations},
       {"energy_evaluations", s.energy_evaluations},
       {"path_energy", s.path_energy},
@@ -74,8 +75,8 @@ int main(int argc, char** argv) {
       {"line_search_seconds", s.timings.line_search},
       {"peak_memory_mb", usage.ru_maxrss / 1024.0},
   };
-  std::printf("%s after %d iterations (%ld factorisations, %ld Hessians): E = %.15g, |grad| = %.3e (tight %.3e, paper %.3e)\n",
-              to_string(s.status).c_str(), s.iterations, s.factorizations, s.hessian_evaluations, s.path_energy, s.gradient_norm,
+  std::printf("%s after %d iterations (%ld factorisations, %ld CG iterations, %ld Hessians): E = %.15g, |grad| = %.3e (tight %.3e, paper %.3e)\n",
+              to_string(s.status).c_str(), s.iterations, s.factorizations, s.krylov_iterations, s.hessian_evaluations, s.path_energy, s.gradient_norm,
               options.gradient_tolerance, paper);
   std::printf("paper criterion at iteration %d (%.2f s); wall %.2f s, %.3f s/iteration: assembly %.2f s, "
               "factorisation %.2f s, line search %.2f s; peak memory %.0f MB\n",

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <iterator>
 #include <shellnewton/errors.h>
@@ -129,6 +130,38 @@ TEST(SteihaugCg, IterationLimitKeepsTheLastIterate) {
   EXPECT_EQ(s.iterations, 3);
   EXPECT_NEAR(s.model, p.model(s.step), 1e-10 * std::abs(s.model));
   EXPECT_LT(s.model, 0.0);
+}
+
+// radius = +∞ is plain PCG (the newton backend's solves on a reused
+// factorisation): it solves a positive definite system like a large region
+// does, and on negative curvature it stops where it is instead of moving off
+// to infinity: the step is the last interior iterate, finite, with the
+// model value of the recurrences and a descent direction for g.
+TEST(SteihaugCg, UnboundedRegionSolvesOrStopsAtNegativeCurvature) {
+  const double unbounded = std::numeric_limits<double>::infinity();
+  const DenseProblem positive = dense_problem(positive_spectrum(30), 6);
+  const TrustRegionStep solved = steihaug_cg(positive.multiply(), positive.precondition(), positive.gradient, unbounded,
+                                             1e-12, 100);
+  EXPECT_EQ(solved.stop, CgStop::kResidual);
+  const VectorXd newton = -positive.hessian.ldlt().solve(positive.gradient);
+  EXPECT_LE((solved.step - newton).norm(), 1e-9 * newton.norm());
+
+  VectorXd eigenvalues = positive_spectrum(30);
+  eigenvalues[3] = -2.0;
+  const DenseProblem p = dense_problem(eigenvalues, 7);
+  const TrustRegionStep s = steihaug_cg(p.multiply(), p.precondition(), p.gradient, unbounded, 1e-12, 100);
+  EXPECT_EQ(s.stop, CgStop::kNegativeCurvature);
+  ASSERT_TRUE(s.step.allFinite());
+  EXPECT_NEAR(s.model, p.model(s.step), 1e-10 * std::abs(s.model));
+  ASSERT_GT(s.iterations, 1);  // so that there is an interior iterate to keep
+  EXPECT_LT(s.model, 0.0);
+  EXPECT_LT(p.gradient.dot(s.step), 0.0);
+  // The same iterations with the limit set just before negative curvature
+  // give the same step: nothing was added when it was met.
+  const TrustRegionStep before = steihaug_cg(p.multiply(), p.precondition(), p.gradient, unbounded, 1e-12,
+                                             s.iterations - 1);
+  EXPECT_EQ(before.stop, CgStop::kIterationLimit);
+  EXPECT_EQ((before.step - s.step).norm(), 0.0);
 }
 
 // ---------------------------------------------------------------------------

@@ -80,9 +80,11 @@ Scene reversed(const Scene& s) { return {s.name + " (reversed)", s.topology, s.e
 
 // The summary agrees with its history and the evaluation counts with the
 // algorithm: per iteration one solve, a gradient after the step, at least one
-// trial energy, and one Hessian, or two when the exact one was rejected by a
-// failed factorisation and the projected one assembled instead: at least one
-// factorisation per Hessian.
+// trial energy, and one Hessian, or two when the exact one was rejected (by a
+// failed factorisation or negative curvature in CG) and the projected one
+// assembled instead. The first iteration factorises; an iteration that does
+// not solves by CG on the last factorisation, at most 20 CG iterations per
+// attempt (one attempt per Hessian).
 ::testing::AssertionResult counts_consistent(const SolverSummary& s) {
   std::ostringstream why;
   const long n = s.iterations;
@@ -97,7 +99,9 @@ Scene reversed(const Scene& s) { return {s.name + " (reversed)", s.topology, s.e
   }
   if (s.hessian_evaluations < n || s.hessian_evaluations > 2 * n) why << " " << s.hessian_evaluations << " Hessians;";
   if (s.linear_solves != n) why << " " << s.linear_solves << " solves;";
-  if (s.factorizations < s.hessian_evaluations) why << " " << s.factorizations << " factorisations;";
+  if (n > 0 && (s.factorizations < 1 || s.krylov_iterations < n - s.factorizations ||
+                s.krylov_iterations > 20 * s.hessian_evaluations))
+    why << " " << s.factorizations << " factorisations and " << s.krylov_iterations << " CG iterations;";
   if (s.gradient_evaluations < n + 1) why << " " << s.gradient_evaluations << " gradients;";
   if (s.energy_evaluations < s.gradient_evaluations + n) why << " " << s.energy_evaluations << " energies;";
   if (!s.history.empty()) {
@@ -530,8 +534,9 @@ TEST(NewtonIndefinite, IndefiniteStartConvergesAndTheShiftVanishes) {
   // With fixed vertices exact steps are unshifted, so the shift β marks the
   // projected phase, which the solve starts in; and the only factorisations
   // that fail are exact Hessians found indefinite, each replaced by one
-  // projected Hessian that factorises at once.
-  EXPECT_EQ(s.factorizations, s.hessian_evaluations);
+  // projected Hessian that factorises at once: at most one factorisation
+  // per Hessian, fewer when CG on a reused factorisation did the solve.
+  EXPECT_LE(s.factorizations, s.hessian_evaluations);
   EXPECT_TRUE(converges_quadratically(s));
   EXPECT_TRUE(decreases_monotonically(s));
   EXPECT_TRUE(counts_consistent(s));
@@ -564,6 +569,29 @@ TEST(NewtonRoundOffFloor, ReportsLineSearchFailureAtTheFloor) {
   EXPECT_LT(s.iterations, 40);
   EXPECT_LE(s.gradient_norm, 1e-12);
   EXPECT_TRUE(decreases_monotonically(s));
+}
+
+// ---------------------------------------------------------------------------
+// 7. Reused factorisations
+//
+// Most systems are solved by CG preconditioned with an earlier iterate's
+// factorisation (newton.cpp, "Reusing factorisations"); the convergence
+// tests above show that this keeps the tail quadratic. Here: it does happen,
+// and each reused solve is cheap.
+
+TEST(NewtonReuse, AFactorisationServesSeveralIterations) {
+  const Scene scene = bundled_scene("hemisphere/hemisphere_0.ply", "hemisphere/hemisphere_1.ply",
+                                    "hemisphere/hemisphere_fixed.txt");
+  PathEnergy e = make_energy(scene, 2);
+  VectorXd x = e.linear_interpolation();
+  const SolverSummary s = solve_and_print("hemisphere K=2", e, tight_options(e, x), x);
+  std::printf("%d iterations, %ld factorisations, %ld CG iterations\n", s.iterations, s.factorizations,
+              s.krylov_iterations);
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  EXPECT_LE(2 * s.factorizations, s.iterations);
+  EXPECT_GE(s.krylov_iterations, s.iterations - s.factorizations);
+  EXPECT_LE(s.krylov_iterations, 10 * s.iterations);
+  EXPECT_TRUE(counts_consistent(s));
 }
 
 }  // namespace

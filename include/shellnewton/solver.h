@@ -105,7 +105,7 @@ struct SolverSummary {
   long hessian_evaluations = 0;
   long linear_solves = 0;
   long factorizations = 0;  ///< numeric factorisations, failed ones (indefinite) included
-  long krylov_iterations = 0;     ///< newton-cg, kinsol (krylov): inner CG/Krylov iterations
+  long krylov_iterations = 0;     ///< newton (CG on a reused factorisation), newton-cg, kinsol (krylov): inner CG/Krylov iterations
   long inertia_corrections = 0;   ///< ipopt: Hessian regularisations for wrong inertia
   long skipped_updates = 0;       ///< dfp, lbfgs: quasi-Newton updates skipped (yᵀs <= 0)
   double path_energy = std::numeric_limits<double>::quiet_NaN();

@@ -36,6 +36,24 @@
 // projected) step has no rigid component to speak of and the result does not
 // depend on the treatment.
 //
+// Reusing factorisations. On the finger (32 739 unknowns) a factorisation
+// costs about as much as 30 solves with it (1.0 s against 0.032 s, plus
+// 0.004 s for a product with H). So each Newton system (H + τI) d = −∇E is
+// first solved by CG preconditioned with the last factorisation, of an
+// earlier iterate's Hessian (projected or exact): the Hessian changes little
+// from one iterate to the next, and a few CG iterations suffice. CG stops at
+// the relative residual of Eisenstat & Walker's forcing term (their choice
+// 2: η = 0.9 (‖∇E_k‖/‖∇E_{k−1}‖)², safeguarded, at most kMaxForcing), loose
+// far from the minimiser and ~‖∇E‖ near it, so the convergence stays
+// quadratic. Only when CG has not converged within kMaxReuseIterations is
+// H + τI factorised anew, and that factorisation serves the next iterations.
+// CG meeting negative curvature of the exact Hessian is treated as the
+// failed factorisation above: with fixed vertices the step uses the
+// projected Hessian; without, H + τI is factorised with increasing shifts.
+// A failed factorisation leaves nothing to reuse. Measured on the finger
+// (K = 8, fixed base): 2 factorisations and 117 CG iterations in 14
+// iterations, against 14 factorisations in 11 iterations without reuse.
+//
 // Line search: backtracking with the Armijo condition (c1 = 1e-4) and
 // safeguarded quadratic interpolation; a trial point with E = +∞ (a collapsed
 // triangle) is rejected by halving the step, so no accepted iterate leaves
@@ -53,6 +71,7 @@
 
 #include "linalg/sparse_cholesky.h"
 #include "solvers/monitor.h"
+#include "solvers/steihaug_cg.h"
 
 namespace shellnewton::detail {
 namespace {
@@ -62,6 +81,8 @@ constexpr int kMaxBacktracks = 60;
 constexpr double kEnergyRoundOff = 1e-14;  // relative change of E below its round-off
 constexpr int kMaxShiftIncreases = 40;
 constexpr double kRetryRatio = 0.25;  // after an indefinite exact Hessian, ‖∇E‖ must fall this much before the next try
+constexpr double kMaxForcing = 0.5;   // CG's relative residual on a reused factorisation, at most
+constexpr int kMaxReuseIterations = 20;  // CG iterations on a reused factorisation before a new one pays
 
 // Factorises H + τI for the first τ of the sequence τ₀ = `shift`,
 // max(4τ₀, β), 4 max(4τ₀, β), … (at most `attempts` of them) for which
@@ -75,6 +96,33 @@ bool factorize_shifted(SolveMonitor& monitor, SparseCholesky& cholesky, const Ei
     if (factorized) return true;
   }
   return false;
+}
+
+// Eisenstat & Walker's forcing term (their choice 2, γ = 0.9, α = 2, with
+// its safeguard) after an iteration that reduced ‖∇E‖ by `reduction`.
+double next_forcing(double forcing, double reduction) {
+  double next = 0.9 * reduction * reduction;
+  if (0.9 * forcing * forcing > 0.1) next = std::max(next, 0.9 * forcing * forcing);
+  return std::min(kMaxForcing, next);
+}
+
+// The Newton direction d of (H + τI) d = −∇E by CG preconditioned with the
+// factorisation `cholesky` holds (of an earlier Hessian), to the relative
+// residual `forcing`. Returns why CG stopped; d is usable only on kResidual.
+CgStop reused_factor_step(SolveMonitor& monitor, SparseCholesky& cholesky, const Eigen::SparseMatrix<double>& hessian,
+                          double shift, const Eigen::VectorXd& grad, double forcing, Eigen::VectorXd& direction) {
+  const auto multiply = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
+    out.noalias() = hessian.selfadjointView<Eigen::Upper>() * in;
+    out += shift * in;
+  };
+  const auto precondition = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) { out = cholesky.solve(in); };
+  const TrustRegionStep cg = monitor.linear_algebra([&] {
+    return steihaug_cg(multiply, precondition, grad, std::numeric_limits<double>::infinity(),
+                       forcing, kMaxReuseIterations);
+  });
+  monitor.summary().krylov_iterations += cg.iterations;
+  direction = cg.step;
+  return cg.stop;
 }
 
 }  // namespace
@@ -91,6 +139,8 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
 
   Eigen::SparseMatrix<double> hessian;
   SparseCholesky cholesky;
+  bool factor_ready = false;  // whether `cholesky` holds a factorisation to reuse
+  double forcing = kMaxForcing;  // CG's relative residual, for the next reused factorisation
   // Without fixed vertices the exact Hessian has the rigid near-null space.
   const bool rigid_modes = monitor.path().fixed_vertices().empty();
   bool exact = false;  // the phase: projected Hessian first
@@ -117,13 +167,27 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
 
     double beta = assemble();
     if (iteration == 1) monitor.linear_algebra([&] { cholesky.analyze(hessian); });
-    bool factorized = false;
+    Eigen::VectorXd direction;
+    // The Newton system (H + τI) d = −∇E of the phase's H: by CG on the last
+    // factorisation if it still serves, else by a new one.
+    const auto solve_system = [&](int attempts) {
+      if (factor_ready) {
+        const CgStop stop = reused_factor_step(monitor, cholesky, hessian, shift, grad, forcing, direction);
+        if (stop == CgStop::kResidual) return true;
+        // With fixed vertices negative curvature of the exact H means it is indefinite.
+        if (stop == CgStop::kNegativeCurvature && exact && !rigid_modes) return false;
+      }
+      factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, beta, attempts);
+      if (factor_ready) direction = monitor.linear_algebra([&] { return Eigen::VectorXd(-cholesky.solve(grad)); });
+      return factor_ready;
+    };
+    bool solved = false;
     if (exact) {
       shift = shift * shift_decrease < beta ? 0.0 : shift * shift_decrease;
       // With fixed vertices an exact Hessian that is not positive definite is
       // indefinite (no rigid mode to blame): this step uses the projected one.
-      factorized = factorize_shifted(monitor, cholesky, hessian, shift, beta, rigid_modes ? kMaxShiftIncreases : 1);
-      if (!factorized) {
+      solved = solve_system(rigid_modes ? kMaxShiftIncreases : 1);
+      if (!solved) {
         exact = false;
         retry_below = kRetryRatio * gradient_norm;
         beta = assemble();
@@ -131,14 +195,13 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     }
     if (!exact) {
       shift = beta;
-      factorized = factorize_shifted(monitor, cholesky, hessian, shift, beta, kMaxShiftIncreases);
+      solved = solve_system(kMaxShiftIncreases);
     }
-    if (!factorized)
+    if (!solved)
       return monitor.finish(Status::kError,
                             std::string("the ") + (exact ? "" : "projected ") +
                                 "Hessian could not be made positive definite (shift up to " + format(shift) + ")",
                             energy, gradient_norm);
-    const Eigen::VectorXd direction = monitor.linear_algebra([&] { return Eigen::VectorXd(-cholesky.solve(grad)); });
     monitor.count_linear_solve();
     const double slope = grad.dot(direction);
     if (!(slope < 0))
@@ -184,6 +247,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
       energy = monitor.gradient(x, grad);
     }
     shift_decrease = std::min(0.25, grad.norm() / gradient_norm);
+    forcing = next_forcing(forcing, grad.norm() / gradient_norm);
     gradient_norm = grad.norm();
     if (!monitor.record(iteration, energy, gradient_norm, step, shift))
       return monitor.finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration), energy,

@@ -38,6 +38,8 @@ TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondit
 
   // Moves s along d onto the boundary, to the root with the lower model value.
   const auto to_boundary = [&](double curvature, CgStop stop) {
+    out.stop = stop;
+    if (!std::isfinite(radius)) return;  // plain CG: stop where it is
     const BoundaryRoots roots = boundary_roots(ss, sd, dd, radius);
     const double slope = r.dot(d);
     const auto model_change = [&](double t) { return t * slope + 0.5 * t * t * curvature; };
@@ -45,7 +47,6 @@ TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondit
     out.step += t * d;
     out.model += model_change(t);
     out.norm = radius;
-    out.stop = stop;
   };
 
   while (out.iterations < max_iterations) {

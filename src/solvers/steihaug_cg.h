@@ -38,7 +38,9 @@ struct TrustRegionStep {
 /// `gradient` has no component: the rigid modes, see newton_cg.cpp). The
 /// residual r = g + Hs is measured in the M⁻¹-norm sqrt(rᵀM⁻¹r), which
 /// ignores the complement; the iteration stops when it falls to
-/// `relative_tolerance` times its value at s = 0.
+/// `relative_tolerance` times its value at s = 0. With radius = +∞ this is
+/// plain preconditioned CG for Hs = −g, which on negative curvature stops at
+/// the current iterate (kNegativeCurvature, s = 0 if at the first direction).
 TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondition, const Eigen::VectorXd& gradient,
                             double radius, double relative_tolerance, int max_iterations);
 
