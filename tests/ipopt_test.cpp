@@ -1,9 +1,9 @@
-// The ipopt backend (src/solvers/ipopt.cpp) through solve(): on the small
-// scenes and on scenes with fixed vertices it reaches a tight tolerance and
-// agrees with the newton backend; its gauge keeps each shell aligned with
-// the start and the result does not depend on it; the solver interface
-// (iteration limit, progress callback, errors); Ipopt option pass-through
-// and its errors; inertia corrections on an indefinite start.
+// The ipopt backend (src/solvers/ipopt.cpp) through solve(): on scenes with
+// fixed vertices it reaches a tight tolerance and agrees with the newton
+// backend; its gauge keeps each shell aligned with the start; Ipopt option
+// pass-through and its errors; inertia corrections on an indefinite start.
+// (The interface every backend shares, rigid motions of the start and the
+// small scenes included, is tested in backend_interface_test.)
 //
 // Every solve runs on one thread; random starts and motions have fixed seeds.
 
@@ -78,17 +78,6 @@ void expect_agrees_with_newton(const std::string& label, PathEnergy& e, const Ve
 // ---------------------------------------------------------------------------
 // 1. Convergence and agreement with newton
 
-class IpoptSmallScenes : public ::testing::TestWithParam<SmallScene> {};
-
-TEST_P(IpoptSmallScenes, ReachesTheToleranceAndAgreesWithNewton) {
-  const SmallScene& c = GetParam();
-  PathEnergy e = make_energy(c.scene, c.steps);
-  expect_agrees_with_newton(c.label, e, e.linear_interpolation());
-}
-
-INSTANTIATE_TEST_SUITE_P(Scenes, IpoptSmallScenes, ::testing::ValuesIn(small_scenes()),
-                         [](const ::testing::TestParamInfo<SmallScene>& scene) { return scene.param.label; });
-
 // Fixed vertices: three or more non-collinear ones pin every shell (no gauge),
 // one leaves the rotations about it (3 constraints per shell), two the
 // rotation about their axis (1 constraint per shell).
@@ -150,26 +139,6 @@ TEST_F(IpoptGauge, EveryShellStaysAlignedWithTheStart) {
   }
 }
 
-// Moving every interior shell of the start by its own rigid motion moves the
-// gauge with it: the same E and the same shells up to rigid motions.
-TEST_F(IpoptGauge, ResultDoesNotDependOnRigidMotionsOfTheStart) {
-  const VectorXd start = energy_.linear_interpolation();
-  std::vector<Vertices> shells = energy_.shells(start);
-  Rng rng(7);
-  for (std::size_t k = 1; k + 1 < shells.size(); ++k) shells[k] = random_rigid_motion(rng, 1.0)(shells[k]);
-  const VectorXd moved = energy_.unknowns(shells);
-  VectorXd x = start, y = moved;
-  const SolverSummary s = solve(energy_, tight_options(energy_, start, Backend::kIpopt), x);
-  const SolverSummary m = solve(energy_, tight_options(energy_, moved, Backend::kIpopt), y);
-  ASSERT_EQ(s.status, Status::kConverged) << s.message;
-  ASSERT_EQ(m.status, Status::kConverged) << m.message;
-  std::printf("E %.15g and %.15g after %d and %d iterations\n", s.path_energy, m.path_energy, s.iterations,
-              m.iterations);
-  EXPECT_NEAR(m.path_energy, s.path_energy, 1e-8 * s.path_energy);
-  const std::vector<Vertices> a = energy_.shells(x), b = energy_.shells(y);
-  for (std::size_t k = 1; k + 1 < a.size(); ++k) EXPECT_LE(aligned_distance(b[k], a[k]), 1e-6) << "shell " << k;
-}
-
 // ---------------------------------------------------------------------------
 // 3. The solver interface
 
@@ -181,108 +150,6 @@ class IpoptInterface : public ::testing::Test {
 
   SolverOptions options() const { return tight_options(energy_, start_, Backend::kIpopt); }
 };
-
-TEST_F(IpoptInterface, OneIterationStopsAtTheLimitWithTheIterate) {
-  SolverOptions o = options();
-  o.max_iterations = 1;
-  VectorXd x = start_;
-  const SolverSummary s = solve_and_print("plate K=3, 1 iteration", energy_, o, x);
-  EXPECT_EQ(s.status, Status::kMaxIterations) << s.message;
-  EXPECT_NE(s.message.find("Maximum_Iterations_Exceeded"), std::string::npos) << s.message;
-  EXPECT_EQ(s.iterations, 1);
-  EXPECT_EQ(s.hessian_evaluations, 1);
-  EXPECT_TRUE(consistent(s, energy_, x));
-  EXPECT_NE(x, start_);
-  EXPECT_LT(s.path_energy, energy_.energy(start_));
-}
-
-TEST_F(IpoptInterface, ZeroIterationsLeaveTheStart) {
-  SolverOptions o = options();
-  o.max_iterations = 0;
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kMaxIterations) << s.message;
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, 0);
-  EXPECT_TRUE(consistent(s, energy_, x));
-  EXPECT_EQ(x, start_);
-}
-
-TEST_F(IpoptInterface, ConvergedStartReturnsAtOnce) {
-  SolverOptions o = options();
-  o.gradient_tolerance = 2.0 * gradient_norm(energy_, start_);
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kConverged) << s.message;
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, 0);
-  EXPECT_EQ(x, start_);
-}
-
-// The callback sees every record, the start included, and false stops the
-// solve after that iteration with its iterate in x.
-TEST_F(IpoptInterface, ProgressCallbackInterruptsAfterThatIteration) {
-  constexpr int kStopAt = 2;
-  std::vector<IterationRecord> seen;
-  SolverOptions o = options();
-  o.progress = [&seen](const IterationRecord& r) {
-    seen.push_back(r);
-    return r.iteration < kStopAt;
-  };
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kInterrupted) << s.message;
-  EXPECT_EQ(s.iterations, kStopAt);
-  EXPECT_TRUE(consistent(s, energy_, x));
-  ASSERT_EQ(seen.size(), s.history.size());
-  for (std::size_t k = 0; k < seen.size(); ++k) EXPECT_EQ(seen[k].path_energy, s.history[k].path_energy);
-  // The same iterate as a solve limited to that many iterations.
-  SolverOptions limited = options();
-  limited.max_iterations = kStopAt;
-  VectorXd y = start_;
-  const SolverSummary l = solve(energy_, limited, y);
-  EXPECT_EQ(l.status, Status::kMaxIterations) << l.message;
-  EXPECT_EQ(x, y);
-  EXPECT_EQ(s.path_energy, l.path_energy);
-}
-
-TEST_F(IpoptInterface, ProgressCallbackInterruptsAtTheStart) {
-  SolverOptions o = options();
-  o.progress = [](const IterationRecord&) { return false; };
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kInterrupted) << s.message;
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, 0);
-  EXPECT_EQ(x, start_);
-}
-
-// Moving a vertex of a face onto another collapses that triangle in shell 1.
-TEST_F(IpoptInterface, CollapsedStartThrows) {
-  std::vector<Vertices> shells = energy_.shells(start_);
-  const Faces& faces = energy_.topology().faces;
-  shells[1].row(faces(0, 1)) = shells[1].row(faces(0, 0));
-  VectorXd x = energy_.unknowns(shells);
-  ASSERT_EQ(energy_.energy(x), std::numeric_limits<double>::infinity());
-  const VectorXd before = x;
-  EXPECT_THROW(solve(energy_, options(), x), InputError);
-  EXPECT_EQ(x, before);
-}
-
-// K = 1 has no unknowns: nothing to do, E = W[start, end].
-TEST(IpoptSingleStep, NoUnknownsConvergeAtOnce) {
-  const Scene scene = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
-  PathEnergy e = make_energy(scene, 1);
-  VectorXd x = e.linear_interpolation();
-  SolverOptions o;
-  o.backend = Backend::kIpopt;
-  o.threads = 1;
-  const SolverSummary s = solve(e, o, x);
-  EXPECT_EQ(s.status, Status::kConverged) << s.message;
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.gradient_norm, 0.0);
-  EXPECT_EQ(s.path_energy, e.energy(x));
-}
 
 // ---------------------------------------------------------------------------
 // 4. Ipopt options
@@ -374,20 +241,10 @@ TEST_F(IpoptInterface, UnknownOptionsAndBadValuesThrowBeforeSolving) {
 // 5. An indefinite start (the set-up of newton_test): Ipopt must regularise
 // the Hessian for the right inertia, and needs no regularisation at the end.
 
-double smallest_eigenvalue(const PathEnergy& e, const VectorXd& x) {
-  Eigen::SparseMatrix<double> upper;
-  EXPECT_TRUE(std::isfinite(e.hessian(x, upper)));
-  const MatrixXd dense = MatrixXd(Eigen::SparseMatrix<double>(upper.selfadjointView<Eigen::Upper>()));
-  return Eigen::SelfAdjointEigenSolver<MatrixXd>(dense, Eigen::EigenvaluesOnly).eigenvalues()[0];
-}
-
 TEST(IpoptIndefinite, IndefiniteStartNeedsInertiaCorrections) {
-  Scene scene = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
-  scene.fixed = {0, 10, 60, 110, 120};  // corners and centre: no gauge
+  const Scene scene = pinned_plate();  // no gauge
   PathEnergy e = make_energy(scene, 3);
-  Rng rng(51);
-  const double edge = mean_edge_length(scene.topology, scene.start);
-  VectorXd x = e.linear_interpolation() + random_vector(rng, e.num_unknowns(), 0.1 * edge);
+  VectorXd x = perturbed_interpolation(e, scene, 0.1, 51);
   ASSERT_LT(smallest_eigenvalue(e, x), 0.0);
 
   const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, tight_options(e, x, Backend::kIpopt), x);

@@ -1,8 +1,8 @@
 // The kinsol backend (src/solvers/kinsol.cpp) through solve(), in both
-// variants (direct: KLU; krylov: SPGMR with a CHOLMOD preconditioner): on
-// the small scenes it reaches a tight tolerance and agrees with the newton
-// backend; at a stationary point that is not a minimum it reports saddle;
-// the iteration limit and the progress callback.
+// variants (direct: KLU; krylov: SPGMR with a CHOLMOD preconditioner): at a
+// stationary point that is not a minimum it reports saddle. (The interface
+// every backend shares and the agreement with newton on the small scenes
+// are tested in backend_interface_test.)
 //
 // Every solve runs on one thread (ctest runs two test processes at once).
 
@@ -11,7 +11,6 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdio>
-#include <map>
 #include <ostream>
 #include <shellnewton/errors.h>
 #include <shellnewton/mesh.h>
@@ -73,84 +72,7 @@ constexpr KinsolLinearSolver kVariants[] = {KinsolLinearSolver::kDirect, KinsolL
 }
 
 // ---------------------------------------------------------------------------
-// 1. The small scenes: tight tolerance, agreement with newton
-
-struct NewtonReference {
-  SolverSummary summary;
-  std::vector<Vertices> shells;
-};
-
-// Newton's minimiser from the linear interpolation, computed once per scene.
-const NewtonReference& newton_reference(const SmallScene& c) {
-  static std::map<std::string, NewtonReference> cache;
-  auto found = cache.find(c.label);
-  if (found != cache.end()) return found->second;
-  PathEnergy e = make_energy(c.scene, c.steps);
-  VectorXd x = e.linear_interpolation();
-  NewtonReference r;
-  r.summary = solve(e, tight_options(e, x, Backend::kNewton), x);
-  r.shells = e.shells(x);
-  return cache.emplace(c.label, std::move(r)).first->second;
-}
-
-struct SmallCase {
-  int scene = 0;
-  KinsolLinearSolver variant = KinsolLinearSolver::kDirect;
-};
-
-void PrintTo(const SmallCase& c, std::ostream* os) {
-  *os << small_scenes()[static_cast<std::size_t>(c.scene)].label << "_" << to_string(c.variant);
-}
-
-class KinsolSmallScenes : public ::testing::TestWithParam<SmallCase> {};
-
-TEST_P(KinsolSmallScenes, ReachesTheToleranceAndAgreesWithNewton) {
-  const SmallScene c = small_scenes()[static_cast<std::size_t>(GetParam().scene)];
-  const KinsolLinearSolver variant = GetParam().variant;
-  const NewtonReference& newton = newton_reference(c);
-  ASSERT_EQ(newton.summary.status, Status::kConverged) << newton.summary.message;
-
-  PathEnergy e = make_energy(c.scene, c.steps);
-  VectorXd x = e.linear_interpolation();
-  const SolverOptions o = tight_options(e, x, Backend::kKinsol, variant);
-  const SolverSummary s = solve_and_print(c.label + " " + to_string(variant), e, o, x);
-  std::printf("kinsol %s: %d iterations, %ld Newton systems, %ld factorisations, %ld Krylov iterations, %ld gradients"
-              "; newton: %d iterations\n",
-              to_string(variant).c_str(), s.iterations, s.linear_solves, s.factorizations, s.krylov_iterations,
-              s.gradient_evaluations, newton.summary.iterations);
-
-  ASSERT_EQ(s.status, Status::kConverged) << s.message;
-  EXPECT_EQ(s.backend, Backend::kKinsol);
-  EXPECT_LE(s.gradient_norm, o.gradient_tolerance);
-  EXPECT_NE(s.message.find("a minimum"), std::string::npos) << s.message;
-  EXPECT_TRUE(counts_consistent(s, variant));
-  // x holds the reported solution.
-  EXPECT_NEAR(e.energy(x), s.path_energy, 1e-13 * s.path_energy);
-  EXPECT_NEAR(gradient_norm(e, x), s.gradient_norm, 1e-12 * s.initial_gradient_norm);
-
-  const double difference = std::abs(s.path_energy - newton.summary.path_energy) / newton.summary.path_energy;
-  std::printf("E kinsol %.15g, newton %.15g: relative difference %.2e\n", s.path_energy, newton.summary.path_energy,
-              difference);
-  EXPECT_LE(difference, 1e-8);
-  const std::vector<Vertices> shells = e.shells(x);
-  for (std::size_t k = 1; k + 1 < shells.size(); ++k) {
-    const double distance = aligned_distance(shells[k], newton.shells[k]);
-    std::printf("shell %zu: %.2e from newton's after rigid alignment\n", k, distance);
-    EXPECT_LE(distance, 1e-6) << "shell " << k;
-  }
-}
-
-std::vector<SmallCase> small_cases() {
-  std::vector<SmallCase> cases;
-  for (int scene = 0; scene < static_cast<int>(small_scenes().size()); ++scene)
-    for (KinsolLinearSolver variant : kVariants) cases.push_back({scene, variant});
-  return cases;
-}
-
-INSTANTIATE_TEST_SUITE_P(Scenes, KinsolSmallScenes, ::testing::ValuesIn(small_cases()));
-
-// ---------------------------------------------------------------------------
-// 2. A saddle
+// 1. A saddle
 //
 // The flat plate and the same plate turned by 90° in its plane, the boundary
 // fixed (K = 2): the fixed boundary of the middle shell is the chord of the
@@ -257,91 +179,6 @@ TEST_P(KinsolSaddle, FlatStationaryPointOfABucklingPlateIsASaddle) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Variants, KinsolSaddle, ::testing::ValuesIn(kVariants));
-
-// ---------------------------------------------------------------------------
-// 3. The iteration limit and the progress callback
-
-class KinsolInterface : public ::testing::TestWithParam<KinsolLinearSolver> {
- protected:
-  Scene scene_ = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
-  PathEnergy energy_ = make_energy(scene_, 3);
-  VectorXd start_ = energy_.linear_interpolation();
-
-  SolverOptions options() const { return tight_options(energy_, start_, Backend::kKinsol, GetParam()); }
-
-  // A solve from the start limited to `limit` iterations whose progress
-  // callback asks to stop at iteration `stop_at` (never if < 0); `records`
-  // counts the callback's calls.
-  SolverSummary solve_until(int limit, int stop_at, VectorXd& x, std::size_t& records) {
-    SolverOptions o = options();
-    o.max_iterations = limit;
-    records = 0;
-    o.progress = [stop_at, &records](const IterationRecord& r) {
-      ++records;
-      return r.iteration != stop_at;
-    };
-    x = start_;
-    return solve(energy_, o, x);
-  }
-};
-
-// The limit stops with the iterate reached (0: the start, no Hessian).
-TEST_P(KinsolInterface, IterationLimitStopsWithTheIterate) {
-  for (int limit : {0, 2}) {
-    SCOPED_TRACE(limit);
-    VectorXd x;
-    std::size_t records = 0;
-    const SolverSummary s = solve_until(limit, -1, x, records);
-    print_history("plate K=3, limit " + std::to_string(limit), s);
-    EXPECT_EQ(s.status, Status::kMaxIterations) << s.message;
-    EXPECT_EQ(s.iterations, limit);
-    EXPECT_EQ(records, s.history.size());
-    EXPECT_TRUE(counts_consistent(s, GetParam()));
-    EXPECT_NEAR(s.path_energy, energy_.energy(x), 1e-13 * s.path_energy);
-    EXPECT_NEAR(s.gradient_norm, gradient_norm(energy_, x), 1e-12 * s.gradient_norm);
-    if (limit == 0) {
-      EXPECT_EQ(x, start_);
-      EXPECT_EQ(s.hessian_evaluations, 0);
-    } else {
-      EXPECT_NE(s.message.find("KIN_MAXITER_REACHED"), std::string::npos) << s.message;
-      EXPECT_NE(x, start_);
-    }
-  }
-}
-
-// False from the callback stops after that iteration (0: at the start),
-// with the iterate a solve limited to that many iterations reaches.
-TEST_P(KinsolInterface, ProgressCallbackInterruptsAfterThatIteration) {
-  for (int stop_at : {0, 2}) {
-    SCOPED_TRACE(stop_at);
-    VectorXd x, limited;
-    std::size_t records = 0, limited_records = 0;
-    const SolverSummary s = solve_until(kMaxIterations, stop_at, x, records);
-    EXPECT_EQ(s.status, Status::kInterrupted) << s.message;
-    EXPECT_EQ(s.iterations, stop_at);
-    EXPECT_EQ(records, s.history.size());
-    EXPECT_TRUE(counts_consistent(s, GetParam()));
-    const SolverSummary l = solve_until(stop_at, -1, limited, limited_records);
-    EXPECT_EQ(l.status, Status::kMaxIterations);
-    EXPECT_LE((x - limited).cwiseAbs().maxCoeff(), 1e-12);
-    EXPECT_EQ(s.path_energy, l.path_energy);
-    if (stop_at == 0) {
-      EXPECT_EQ(s.hessian_evaluations, 0);
-    }
-  }
-}
-
-TEST_P(KinsolInterface, CollapsedStartThrows) {
-  std::vector<Vertices> shells = energy_.shells(start_);
-  const Faces& faces = energy_.topology().faces;
-  shells[1].row(faces(0, 1)) = shells[1].row(faces(0, 0));
-  VectorXd x = energy_.unknowns(shells);
-  const VectorXd before = x;
-  EXPECT_THROW(solve(energy_, options(), x), InputError);
-  EXPECT_EQ(x, before);
-}
-
-INSTANTIATE_TEST_SUITE_P(Variants, KinsolInterface, ::testing::ValuesIn(kVariants));
 
 }  // namespace
 }  // namespace shellnewton

@@ -1,10 +1,11 @@
 // The newton-cg backend (src/solvers/newton_cg.cpp): trust-region Newton
 // with Steihaug–Toint CG. Its parts first (the truncated CG on small dense
 // problems, the Hessian product, the preconditioner), then solves: agreement
-// with the newton backend on the small scenes and with fixed vertices,
-// independence of rigid motions of the start, an indefinite start where the
+// with the newton backend with fixed vertices, an indefinite start where the
 // first step follows negative curvature, the preconditioner's saving in CG
-// iterations, the solver interface and the round-off floor.
+// iterations, and the round-off floor. (The interface every backend shares,
+// rigid motions of the start and the small scenes included, is tested in
+// backend_interface_test.)
 //
 // Every solve runs on one thread; random data have fixed seeds.
 
@@ -15,11 +16,8 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdio>
-#include <iterator>
-#include <shellnewton/errors.h>
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -188,111 +186,13 @@ TEST(NewtonCgParts, PreconditionerIsSymmetricAndBlindToRigidMotions) {
 }
 
 // ---------------------------------------------------------------------------
-// 3. Solves
-
-
-// The plate, K = 3, from the linear interpolation: far from converged after
-// a few iterations.
-struct Plate {
-  SmallScene scene = small_scenes()[0];
-  PathEnergy energy = make_energy(scene.scene, scene.steps);
-  VectorXd start = energy.linear_interpolation();
-  SolverOptions options() const { return tight_options(energy, start, Backend::kNewtonCG); }
-};
-
-// E never increases: rejected steps repeat the previous E; the slack is the
-// round-off of E between evaluations (1e-13 |E|, as in newton_test).
-::testing::AssertionResult decreases_monotonically(const SolverSummary& s) {
-  const auto increase = std::adjacent_find(
-      s.history.begin(), s.history.end(), [](const IterationRecord& a, const IterationRecord& b) {
-        return !(b.path_energy <= a.path_energy + 1e-13 * std::abs(a.path_energy));
-      });
-  if (increase == s.history.end()) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "E increases after iteration " << increase->iteration << ": "
-                                       << increase->path_energy << " -> " << std::next(increase)->path_energy;
-}
-
-// The counts agree with the algorithm: one truncated CG solve per
-// iteration, at least one CG iteration each, at most one Hessian per
-// iteration (none after a rejected step), at least one block factorisation
-// per shell and Hessian, a trial energy per iteration.
-::testing::AssertionResult counts_consistent(const SolverSummary& s, int shells) {
-  const long n = s.iterations;
-  std::ostringstream why;
-  if (static_cast<long>(s.history.size()) != n + 1) why << " " << s.history.size() << " records;";
-  int k = 0;
-  for (const IterationRecord& r : s.history) {
-    // Numbered from 0, a positive radius after the start, no Hessian shift.
-    const bool radius_ok = k == 0 ? r.step_length == 0.0 : r.step_length > 0.0;
-    if (r.iteration != k || !radius_ok || r.regularization != 0.0)
-      why << " record " << k << ": iteration " << r.iteration << ", radius " << r.step_length << ";";
-    ++k;
-  }
-  if (s.linear_solves != n) why << " " << s.linear_solves << " CG solves;";
-  if (s.krylov_iterations < n) why << " " << s.krylov_iterations << " CG iterations;";
-  if (s.hessian_evaluations > n || (n > 0 && s.hessian_evaluations < 1)) why << " " << s.hessian_evaluations << " Hessians;";
-  if (s.factorizations < s.hessian_evaluations * shells) why << " " << s.factorizations << " factorisations;";
-  if (s.energy_evaluations < s.gradient_evaluations + n) why << " " << s.energy_evaluations << " energies;";
-  if (!s.history.empty() && (s.path_energy != s.history.back().path_energy ||
-                             s.gradient_norm != s.history.back().gradient_norm))
-    why << " end state differs from the last record;";
-  const Timings& t = s.timings;
-  if (!(t.assembly + t.factorization + t.line_search <= t.total * (1 + 1e-9) + 1e-6)) why << " timings do not add up;";
-  if (why.str().empty()) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "after " << n << " iterations:" << why.str();
-}
+// 3. Solves (judged by decreases_monotonically, counts_consistent and
+// expect_agrees_with_newton: solver_support.h)
 
 void print_counts(const SolverSummary& s) {
   std::printf("  CG iterations %ld, CG solves %ld, Hessians %ld, block factorisations %ld\n", s.krylov_iterations,
               s.linear_solves, s.hessian_evaluations, s.factorizations);
 }
-
-struct Comparison {
-  SolverSummary cg, newton;
-  std::vector<Vertices> cg_shells, newton_shells;
-};
-
-Comparison solve_with_both(const std::string& label, PathEnergy& e) {
-  VectorXd x = e.linear_interpolation(), y = x;
-  Comparison c{solve_and_print(label + " newton-cg", e, tight_options(e, x, Backend::kNewtonCG), x),
-               solve_and_print(label + " newton", e, tight_options(e, y, Backend::kNewton), y), {}, {}};
-  print_counts(c.cg);
-  c.cg_shells = e.shells(x);
-  c.newton_shells = e.shells(y);
-  // x holds the reported minimiser.
-  EXPECT_NEAR(e.energy(x), c.cg.path_energy, 1e-13 * c.cg.path_energy);
-  EXPECT_NEAR(gradient_norm(e, x), c.cg.gradient_norm, 1e-12 * c.cg.initial_gradient_norm);
-  return c;
-}
-
-void expect_converged_like_newton(const Comparison& c, int shells, bool rigid_freedom) {
-  ASSERT_EQ(c.cg.status, Status::kConverged) << c.cg.message;
-  ASSERT_EQ(c.newton.status, Status::kConverged) << c.newton.message;
-  EXPECT_EQ(c.cg.backend, Backend::kNewtonCG);
-  EXPECT_LE(c.cg.gradient_norm, c.cg.gradient_tolerance);
-  EXPECT_TRUE(decreases_monotonically(c.cg));
-  EXPECT_TRUE(counts_consistent(c.cg, shells));
-  const double difference = std::abs(c.cg.path_energy - c.newton.path_energy) / c.newton.path_energy;
-  std::printf("  relative energy difference to newton %.2e\n", difference);
-  EXPECT_LE(difference, 1e-8);
-  for (std::size_t k = 1; k + 1 < c.cg_shells.size(); ++k) {
-    const double distance = rigid_freedom ? aligned_distance(c.cg_shells[k], c.newton_shells[k])
-                                          : max_vertex_distance(c.cg_shells[k], c.newton_shells[k]);
-    EXPECT_LE(distance, 1e-6) << "shell " << k;
-    std::printf("  shell %zu: %.2e from newton's\n", k, distance);
-  }
-}
-
-class NewtonCgSmallScenes : public ::testing::TestWithParam<SmallScene> {};
-
-TEST_P(NewtonCgSmallScenes, AgreesWithNewton) {
-  const SmallScene& c = GetParam();
-  PathEnergy e = make_energy(c.scene, c.steps);
-  expect_converged_like_newton(solve_with_both(c.label, e), c.steps - 1, true);
-}
-
-INSTANTIATE_TEST_SUITE_P(Scenes, NewtonCgSmallScenes, ::testing::ValuesIn(small_scenes()),
-                         [](const ::testing::TestParamInfo<SmallScene>& p) { return p.param.label; });
 
 // The bumps path has several local minima: with K = 2 and K = 4 newton and
 // newton-cg end in different ones (E = 0.076211 vs 0.076082, 0.087554 vs
@@ -300,25 +200,7 @@ INSTANTIATE_TEST_SUITE_P(Scenes, NewtonCgSmallScenes, ::testing::ValuesIn(small_
 TEST(NewtonCgFixedVertices, BumpsAgreeWithNewton) {
   const Scene scene = bundled_scene("bumps/bumps_0.ply", "bumps/bumps_1.ply", "bumps/bumps_fixed.txt");
   PathEnergy e = make_energy(scene, 3);
-  expect_converged_like_newton(solve_with_both("bumps K=3, fixed", e), 2, false);
-}
-
-// Each interior shell moved by its own rigid motion: the same path up to
-// those motions (tolerances as in newton_test).
-TEST(NewtonCgRigidMotions, SolutionIndependentOfRigidMotionsOfTheStart) {
-  Plate p;
-  PathEnergy& e = p.energy;
-  std::vector<Vertices> shells = e.shells(p.start);
-  Rng rng(21);
-  for (int k = 1; k < e.steps(); ++k) shells[k] = random_rigid_motion(rng, 1.0)(shells[k]);
-  const SolverOptions o = p.options();
-  VectorXd x = p.start, y = e.unknowns(shells);
-  const SolverSummary a = solve(e, o, x), b = solve_and_print("plate K=3, moved start", e, o, y);
-  ASSERT_EQ(a.status, Status::kConverged) << a.message;
-  ASSERT_EQ(b.status, Status::kConverged) << b.message;
-  EXPECT_NEAR(b.path_energy, a.path_energy, 1e-10 * a.path_energy);
-  const std::vector<Vertices> shells_a = e.shells(x), shells_b = e.shells(y);
-  for (int k = 1; k < e.steps(); ++k) EXPECT_LE(aligned_distance(shells_b[k], shells_a[k]), 1e-6) << "shell " << k;
+  expect_agrees_with_newton(backend_case("newton_cg"), e, "bumps K=3, fixed", false);
 }
 
 // ---------------------------------------------------------------------------
@@ -405,87 +287,8 @@ TEST(NewtonCgPreconditioner, FewerCgIterationsThanTheBaselines) {
 }
 
 // ---------------------------------------------------------------------------
-// 6. The solver interface
-
-TEST(NewtonCgInterface, IterationLimitStopsWithTheIterate) {
-  Plate p;
-  for (int limit : {0, 1, 3}) {
-    SCOPED_TRACE(limit);
-    SolverOptions o = p.options();
-    o.max_iterations = limit;
-    VectorXd x = p.start;
-    const SolverSummary s = solve(p.energy, o, x);
-    EXPECT_EQ(s.status, Status::kMaxIterations);
-    EXPECT_EQ(s.iterations, limit);
-    EXPECT_TRUE(counts_consistent(s, 2));
-    EXPECT_NEAR(s.path_energy, p.energy.energy(x), 1e-13 * s.path_energy);
-    if (limit == 0) {
-      EXPECT_EQ(x, p.start);
-    }
-    if (limit == 3) {
-      EXPECT_LT(s.path_energy, p.energy.energy(p.start));
-    }
-  }
-}
-
-// The callback sees every record and false stops after that iteration, with
-// the iterate of a solve limited to as many iterations.
-TEST(NewtonCgInterface, ProgressCallbackInterrupts) {
-  Plate p;
-  constexpr int kStopAt = 2;
-  int calls = 0;
-  SolverOptions o = p.options();
-  o.progress = [&calls](const IterationRecord& r) {
-    ++calls;
-    return r.iteration < kStopAt;
-  };
-  VectorXd x = p.start;
-  const SolverSummary s = solve(p.energy, o, x);
-  EXPECT_EQ(s.status, Status::kInterrupted);
-  EXPECT_EQ(s.iterations, kStopAt);
-  EXPECT_EQ(calls, kStopAt + 1);
-  EXPECT_TRUE(counts_consistent(s, 2));
-  SolverOptions limited = p.options();
-  limited.max_iterations = kStopAt;
-  VectorXd y = p.start;
-  const SolverSummary l = solve(p.energy, limited, y);
-  EXPECT_EQ(l.status, Status::kMaxIterations);
-  EXPECT_EQ(x, y);
-
-  o.progress = [](const IterationRecord&) { return false; };
-  x = p.start;
-  const SolverSummary at_start = solve(p.energy, o, x);
-  EXPECT_EQ(at_start.status, Status::kInterrupted);
-  EXPECT_EQ(at_start.iterations, 0);
-  EXPECT_EQ(x, p.start);
-}
-
-// A vertex of a face of shell 2 moved to the midpoint of the opposite edge:
-// the triangle is degenerate (det A = 0), E = +inf.
-TEST(NewtonCgInterface, CollapsedStartThrows) {
-  Plate p;
-  std::vector<Vertices> shells = p.energy.shells(p.start);
-  const auto face = p.energy.topology().faces.row(5);
-  shells[2].row(face[0]) = 0.5 * (shells[2].row(face[1]) + shells[2].row(face[2]));
-  VectorXd x = p.energy.unknowns(shells);
-  ASSERT_FALSE(std::isfinite(p.energy.energy(x)));
-  const VectorXd degenerate = x;
-  EXPECT_THROW(solve(p.energy, p.options(), x), InputError);
-  EXPECT_EQ(x, degenerate);
-}
-
-// K = 1: no unknowns, converged at once.
-TEST(NewtonCgSingleStep, NoUnknownsConvergeAtOnce) {
-  PathEnergy e = make_energy(bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply"), 1);
-  VectorXd x = e.linear_interpolation();
-  SolverOptions o;
-  o.backend = Backend::kNewtonCG;
-  o.threads = 1;
-  const SolverSummary s = solve(e, o, x);
-  EXPECT_EQ(s.status, Status::kConverged) << s.message;
-  EXPECT_EQ(s.iterations, 0);
-}
-
+// 6. The round-off floor
+//
 // With tolerance 0 the solve can only end where a rejected step no longer
 // changes x: line_search_failed, at the gradient's round-off floor.
 TEST(NewtonCgRoundOffFloor, ReportsFailureAtTheFloor) {

@@ -1,26 +1,22 @@
 // The line-search Newton backend (src/solvers/newton.cpp) through solve()
 // (include/shellnewton/solver.h): convergence to a tight tolerance with a
-// quadratic tail, independence of rigid motions of the start, reversal
-// symmetry of a mirror-symmetric scene, the solver interface, an indefinite
-// start, and the round-off floor.
+// quadratic tail, reversal symmetry of a mirror-symmetric scene, the default
+// options, an indefinite start, and the round-off floor. (The interface every
+// backend shares, rigid motions of the start included, is tested in
+// backend_interface_test.)
 //
 // Every solve runs on one thread (ctest runs two test processes at once);
 // random starts and motions have fixed seeds.
 
 #include <gtest/gtest.h>
 
-#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <cmath>
 #include <cstdio>
-#include <limits>
 #include <ostream>
-#include <shellnewton/energy.h>
-#include <shellnewton/errors.h>
 #include <shellnewton/mesh.h>
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
-#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -33,7 +29,6 @@ namespace {
 
 using namespace test_support;
 using test_support::MatrixXd;
-using test_support::Rng;
 using test_support::VectorXd;
 using kernels::Mat3;
 using kernels::Vec3;
@@ -46,7 +41,7 @@ Vertices mirrored(const Vertices& v) {
   return out;
 }
 
-// A shell and its mirror image through z = 0 (see section 3).
+// A shell and its mirror image through z = 0 (see section 2).
 Scene mirror_scene(const std::string& name, const Mesh& shell) {
   return {name + " -> its mirror", build_topology(shell.faces, static_cast<int>(shell.vertices.rows()), name),
           shell.vertices, mirrored(shell.vertices), {}};
@@ -63,55 +58,7 @@ Mesh arched_plate() {
 Scene reversed(const Scene& s) { return {s.name + " (reversed)", s.topology, s.end, s.start, s.fixed}; }
 
 // ---------------------------------------------------------------------------
-// Solving and judging a solve
-
-
-// E never increases. Accepted steps satisfy the Armijo condition on the
-// value-only evaluation, the history reports E from the gradient pass; the
-// two agree to round-off (path_energy_test), hence a slack of 1e-13 |E|.
-::testing::AssertionResult decreases_monotonically(const SolverSummary& s) {
-  for (std::size_t k = 1; k < s.history.size(); ++k) {
-    const double before = s.history[k - 1].path_energy, after = s.history[k].path_energy;
-    if (!(after <= before + 1e-13 * std::abs(before)))
-      return ::testing::AssertionFailure() << "E increases at iteration " << k << ": " << before << " -> " << after;
-  }
-  return ::testing::AssertionSuccess();
-}
-
-// The summary agrees with its history and the evaluation counts with the
-// algorithm: per iteration one solve, a gradient after the step, at least one
-// trial energy, and one Hessian, or two when the exact one was rejected by a
-// failed factorisation and the projected one assembled instead: at least one
-// factorisation per Hessian.
-::testing::AssertionResult counts_consistent(const SolverSummary& s) {
-  std::ostringstream why;
-  const long n = s.iterations;
-  if (s.history.size() != static_cast<std::size_t>(n + 1)) why << " history has " << s.history.size() << " records;";
-  for (std::size_t k = 0; k < s.history.size(); ++k) {
-    const IterationRecord& r = s.history[k];
-    if (r.iteration != static_cast<int>(k)) why << " record " << k << " is iteration " << r.iteration << ";";
-    if (k == 0 ? r.step_length != 0.0 : !(r.step_length > 0.0 && r.step_length <= 1.0))
-      why << " step " << r.step_length << " at " << k << ";";
-    if (k > 0 && r.seconds < s.history[k - 1].seconds) why << " time goes back at " << k << ";";
-    if (!(r.regularization >= 0.0)) why << " shift " << r.regularization << " at " << k << ";";
-  }
-  if (s.hessian_evaluations < n || s.hessian_evaluations > 2 * n) why << " " << s.hessian_evaluations << " Hessians;";
-  if (s.linear_solves != n) why << " " << s.linear_solves << " solves;";
-  if (s.factorizations < s.hessian_evaluations) why << " " << s.factorizations << " factorisations;";
-  if (s.gradient_evaluations < n + 1) why << " " << s.gradient_evaluations << " gradients;";
-  if (s.energy_evaluations < s.gradient_evaluations + n) why << " " << s.energy_evaluations << " energies;";
-  if (!s.history.empty()) {
-    if (s.path_energy != s.history.back().path_energy || s.gradient_norm != s.history.back().gradient_norm)
-      why << " end state differs from the last record;";
-    if (s.initial_gradient_norm != s.history.front().gradient_norm) why << " initial gradient norm differs;";
-  }
-  const Timings& t = s.timings;
-  if (!(t.assembly >= 0 && t.factorization >= 0 && t.line_search >= 0 &&
-        t.assembly + t.factorization + t.line_search <= t.total * (1 + 1e-9) + 1e-6))
-    why << " timings do not add up;";
-  if (why.str().empty()) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "after " << n << " iterations:" << why.str();
-}
+// Judging a solve (decreases_monotonically, counts_consistent: solver_support.h)
 
 // Quadratic convergence in the last step g_{n−1} → g_n of a converged solve:
 // order p = log(g_n / g_{n−1}) / log(g_{n−1} / g_{n−2}) >= 1.8, or
@@ -166,7 +113,7 @@ TEST_P(NewtonConvergence, ConvergesQuadraticallyToATightTolerance) {
   EXPECT_EQ(s.gradient_tolerance, o.gradient_tolerance);
   EXPECT_TRUE(s.paper_criterion_met);
   EXPECT_TRUE(decreases_monotonically(s));
-  EXPECT_TRUE(counts_consistent(s));
+  EXPECT_TRUE(counts_consistent(s, e.steps() - 1));
   if (c.quadratic_tail) {
     EXPECT_TRUE(converges_quadratically(s));
   }
@@ -198,44 +145,7 @@ INSTANTIATE_TEST_SUITE_P(
     [](const ::testing::TestParamInfo<ConvergenceCase>& param) { return param.param.label; });
 
 // ---------------------------------------------------------------------------
-// 2. Rigid motions of the interior shells (no fixed vertices)
-//
-// E is invariant under an independent rigid motion of each interior shell;
-// its gradient and Hessian move with it, and so does the shift τI. The
-// iterates from a moved start are therefore the moved iterates (to
-// round-off), and the solution the same path up to a rigid motion per shell.
-// A converged shell is within ‖∇E‖ / λ_min of the minimiser (λ_min = 8e-3
-// beyond the rigid modes on the plate, K = 4); the final gradients (2e-11
-// and 1.2e-8) bound that by 1.4e-6, measured 2e-8 to 4e-8: 1e-6 of the unit plate.
-
-TEST(NewtonRigidMotions, SolutionIndependentOfRigidMotionsOfTheStart) {
-  const Scene scene = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
-  PathEnergy e = make_energy(scene, 4);
-  const VectorXd start = e.linear_interpolation();
-  std::vector<Vertices> moved_shells = e.shells(start);
-  Rng rng(21);
-  for (int k = 1; k < e.steps(); ++k) moved_shells[k] = test_support::random_rigid_motion(rng, 1.0)(moved_shells[k]);
-  const VectorXd moved_start = e.unknowns(moved_shells);
-  ASSERT_NEAR(e.energy(moved_start), e.energy(start), 1e-12 * e.energy(start));
-
-  const SolverOptions o = tight_options(e, start);
-  VectorXd x = start, y = moved_start;
-  const SolverSummary a = solve_and_print("plate K=4", e, o, x);
-  const SolverSummary b = solve_and_print("plate K=4, moved start", e, o, y);
-  ASSERT_EQ(a.status, Status::kConverged) << a.message;
-  ASSERT_EQ(b.status, Status::kConverged) << b.message;
-  EXPECT_NEAR(b.path_energy, a.path_energy, 1e-10 * a.path_energy);
-  std::printf("relative energy difference %.2e\n", std::abs(b.path_energy - a.path_energy) / a.path_energy);
-  const std::vector<Vertices> shells_a = e.shells(x), shells_b = e.shells(y);
-  for (int k = 1; k < e.steps(); ++k) {
-    const double distance = aligned_distance(shells_b[k], shells_a[k]);
-    EXPECT_LE(distance, 1e-6) << "shell " << k;
-    std::printf("shell %d: %.2e apart after rigid alignment\n", k, distance);
-  }
-}
-
-// ---------------------------------------------------------------------------
-// 3. Reversal of a mirror-symmetric scene
+// 2. Reversal of a mirror-symmetric scene
 //
 // W is not symmetric (W[M̄, M] ≠ W[M, M̄]), so E(A → B) ≠ E(B → A) in
 // general. But W is invariant under a reflection R applied to both shells:
@@ -310,184 +220,27 @@ TEST(NewtonReversal, AsymmetricSceneDiffers) {
 }
 
 // ---------------------------------------------------------------------------
-// 4. The solver interface
+// 3. The default options (the interface every backend shares is tested in
+// backend_interface_test)
 
-class NewtonInterface : public ::testing::Test {
- protected:
-  // Flat to rolled: far from converged after a few iterations.
-  Scene scene_ = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
-  PathEnergy energy_ = make_energy(scene_, 3);
-  VectorXd start_ = energy_.linear_interpolation();
-
-  SolverOptions options() const { return tight_options(energy_, start_); }
-};
-
-TEST_F(NewtonInterface, OneIterationStopsAtTheLimitWithTheIterate) {
-  SolverOptions o = options();
-  o.max_iterations = 1;
-  VectorXd x = start_;
-  const SolverSummary s = solve_and_print("plate K=3, 1 iteration", energy_, o, x);
-  EXPECT_EQ(s.status, Status::kMaxIterations);
-  EXPECT_EQ(s.iterations, 1);
-  EXPECT_TRUE(counts_consistent(s));
-  EXPECT_NE(x, start_);
-  EXPECT_LT(energy_.energy(x), energy_.energy(start_));
-  EXPECT_NEAR(s.path_energy, energy_.energy(x), 1e-13 * s.path_energy);
-  EXPECT_NEAR(s.gradient_norm, gradient_norm(energy_, x), 1e-12 * s.gradient_norm);
-  EXPECT_FALSE(s.converged());
-}
-
-TEST_F(NewtonInterface, ZeroIterationsLeaveTheStart) {
-  SolverOptions o = options();
-  o.max_iterations = 0;
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kMaxIterations);
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, 0);
-  EXPECT_TRUE(counts_consistent(s));
-  EXPECT_EQ(x, start_);
-  EXPECT_EQ(s.path_energy, energy_.energy(start_));
-}
-
-TEST_F(NewtonInterface, ConvergedStartReturnsAtOnce) {
-  SolverOptions o = options();
-  o.gradient_tolerance = 2.0 * gradient_norm(energy_, start_);
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kConverged);
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, 0);
-  EXPECT_EQ(x, start_);
-}
-
-// A negative tolerance selects the paper's criterion ‖∇E‖² < 1e-8·K·n.
-TEST_F(NewtonInterface, DefaultToleranceIsThePapers) {
+// They select newton and, by a negative tolerance, the paper's criterion
+// ‖∇E‖² < 1e-8·K·n.
+TEST(NewtonDefaults, DefaultToleranceIsThePapers) {
+  PathEnergy e = make_energy(bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply"), 3);
   SolverOptions o;
   o.threads = 1;
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_DOUBLE_EQ(s.gradient_tolerance, 1e-4 * std::sqrt(3.0 * energy_.num_vertices()));
-  EXPECT_EQ(s.gradient_tolerance, paper_gradient_tolerance(energy_));
+  VectorXd x = e.linear_interpolation();
+  const SolverSummary s = solve(e, o, x);
+  EXPECT_EQ(s.backend, Backend::kNewton);
+  EXPECT_DOUBLE_EQ(s.gradient_tolerance, 1e-4 * std::sqrt(3.0 * e.num_vertices()));
+  EXPECT_EQ(s.gradient_tolerance, paper_gradient_tolerance(e));
   EXPECT_EQ(s.status, Status::kConverged) << s.message;
   EXPECT_TRUE(s.paper_criterion_met);
-  EXPECT_LT(s.gradient_norm * s.gradient_norm, 1e-8 * 3.0 * energy_.num_vertices());
-}
-
-TEST_F(NewtonInterface, ThreadsOptionSetsTheEnergysThreads) {
-  SolverOptions o = options();
-  o.max_iterations = 0;
-  o.threads = 2;
-  VectorXd x = start_;
-  solve(energy_, o, x);
-  EXPECT_EQ(energy_.threads(), 2);
-  o.threads = 0;  // the default leaves the energy's count alone
-  solve(energy_, o, x);
-  EXPECT_EQ(energy_.threads(), 2);
-}
-
-// The callback sees every record, the start included, and false stops the
-// solve after that iteration with its iterate in x.
-TEST_F(NewtonInterface, ProgressCallbackInterruptsAfterThatIteration) {
-  constexpr int kStopAt = 2;
-  std::vector<IterationRecord> seen;
-  SolverOptions o = options();
-  o.progress = [&seen](const IterationRecord& r) {
-    seen.push_back(r);
-    return r.iteration < kStopAt;
-  };
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kInterrupted);
-  EXPECT_EQ(s.iterations, kStopAt);
-  EXPECT_TRUE(counts_consistent(s));
-  ASSERT_EQ(seen.size(), s.history.size());
-  for (std::size_t k = 0; k < seen.size(); ++k) {
-    EXPECT_EQ(seen[k].iteration, s.history[k].iteration);
-    EXPECT_EQ(seen[k].path_energy, s.history[k].path_energy);
-  }
-  // The same iterate as a solve limited to that many iterations.
-  SolverOptions limited = options();
-  limited.max_iterations = kStopAt;
-  VectorXd y = start_;
-  const SolverSummary l = solve(energy_, limited, y);
-  EXPECT_EQ(l.status, Status::kMaxIterations);
-  EXPECT_LE((x - y).cwiseAbs().maxCoeff(), 1e-12);
-  EXPECT_EQ(s.path_energy, l.path_energy);
-}
-
-TEST_F(NewtonInterface, ProgressCallbackInterruptsAtTheStart) {
-  SolverOptions o = options();
-  o.progress = [](const IterationRecord&) { return false; };
-  VectorXd x = start_;
-  const SolverSummary s = solve(energy_, o, x);
-  EXPECT_EQ(s.status, Status::kInterrupted);
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, 0);
-  EXPECT_EQ(x, start_);
-}
-
-TEST_F(NewtonInterface, InvalidOptionsThrowAndLeaveXAlone) {
-  const auto expect_rejected = [this](const SolverOptions& o, const std::string& what) {
-    SCOPED_TRACE(what);
-    EXPECT_FALSE(o.validate().empty());
-    VectorXd x = start_;
-    EXPECT_THROW(solve(energy_, o, x), InputError);
-    EXPECT_EQ(x, start_);
-  };
-  SolverOptions o = options();
-  o.threads = -1;
-  expect_rejected(o, "threads -1");
-  o = options();
-  o.gradient_tolerance = std::numeric_limits<double>::quiet_NaN();
-  expect_rejected(o, "NaN tolerance");
-  o = options();
-  o.max_iterations = -1;
-  expect_rejected(o, "max iterations -1");
-  o = options();
-  o.ipopt_options = {{"", "1"}};
-  expect_rejected(o, "ipopt option without a name");
-  EXPECT_TRUE(options().validate().empty());
-}
-
-// Moving a vertex of a face onto another collapses that triangle (det A = 0) in shell 1.
-TEST_F(NewtonInterface, CollapsedStartThrows) {
-  std::vector<Vertices> shells = energy_.shells(start_);
-  const Faces& faces = energy_.topology().faces;
-  shells[1].row(faces(0, 1)) = shells[1].row(faces(0, 0));
-  VectorXd x = energy_.unknowns(shells);
-  ASSERT_EQ(energy_.energy(x), std::numeric_limits<double>::infinity());
-  const VectorXd before = x;
-  EXPECT_THROW(solve(energy_, options(), x), InputError);
-  EXPECT_EQ(x, before);
-}
-
-TEST_F(NewtonInterface, WrongSizeThrows) {
-  for (Eigen::Index size : {energy_.num_unknowns() - 1, energy_.num_unknowns() + 3, Eigen::Index{0}}) {
-    SCOPED_TRACE(size);
-    VectorXd x = VectorXd::Zero(size);
-    EXPECT_THROW(solve(energy_, options(), x), InputError);
-  }
-}
-
-// K = 1 has no unknowns: nothing to do, E = W[start, end].
-TEST(NewtonSingleStep, NoUnknownsConvergeAtOnce) {
-  const Scene scene = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
-  PathEnergy e = make_energy(scene, 1);
-  VectorXd x = e.linear_interpolation();
-  ASSERT_EQ(x.size(), 0);
-  SolverOptions o;
-  o.threads = 1;
-  const SolverSummary s = solve(e, o, x);
-  EXPECT_EQ(s.status, Status::kConverged) << s.message;
-  EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.gradient_norm, 0.0);
-  EXPECT_NEAR(s.path_energy, deformation_energy(scene.topology, kMaterial, scene.start, scene.end).total(kMaterial.eta),
-              1e-13 * s.path_energy);
+  EXPECT_LT(s.gradient_norm * s.gradient_norm, 1e-8 * 3.0 * e.num_vertices());
 }
 
 // ---------------------------------------------------------------------------
-// 5. An indefinite start
+// 4. An indefinite start
 //
 // Fixed vertices remove the rigid null space, so at the minimiser the
 // Hessian is positive definite and the shift must return to 0: the solve
@@ -495,23 +248,10 @@ TEST(NewtonSingleStep, NoUnknownsConvergeAtOnce) {
 
 constexpr double kNoise = 0.1;  // 0.3 and 0.5 stall far from the minimum within 100 iterations
 
-// The smallest eigenvalue of the dense Hessian (small problems only).
-double smallest_eigenvalue(const PathEnergy& e, const VectorXd& x) {
-  Eigen::SparseMatrix<double> upper;
-  EXPECT_TRUE(std::isfinite(e.hessian(x, upper)));
-  const MatrixXd dense = MatrixXd(Eigen::SparseMatrix<double>(upper.selfadjointView<Eigen::Upper>()));
-  return Eigen::SelfAdjointEigenSolver<MatrixXd>(dense, Eigen::EigenvaluesOnly).eigenvalues()[0];
-}
-
 TEST(NewtonIndefinite, IndefiniteStartConvergesAndTheShiftVanishes) {
-  Scene scene = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
-  scene.fixed = {0, 10, 60, 110, 120};  // corners and centre of the flat plate
+  const Scene scene = pinned_plate();
   PathEnergy e = make_energy(scene, 3);
-  // The linear interpolation, every free coordinate moved by a Gaussian of
-  // kNoise × the mean edge.
-  Rng rng(51);
-  const double edge = test_support::mean_edge_length(scene.topology, scene.start);
-  VectorXd x = e.linear_interpolation() + test_support::random_vector(rng, e.num_unknowns(), kNoise * edge);
+  VectorXd x = perturbed_interpolation(e, scene, kNoise, 51);
   ASSERT_TRUE(std::isfinite(e.energy(x)));
 
   const double at_start = smallest_eigenvalue(e, x);
@@ -534,12 +274,12 @@ TEST(NewtonIndefinite, IndefiniteStartConvergesAndTheShiftVanishes) {
   EXPECT_EQ(s.factorizations, s.hessian_evaluations);
   EXPECT_TRUE(converges_quadratically(s));
   EXPECT_TRUE(decreases_monotonically(s));
-  EXPECT_TRUE(counts_consistent(s));
+  EXPECT_TRUE(counts_consistent(s, e.steps() - 1));
   EXPECT_TRUE(s.paper_criterion_met);
 }
 
 // ---------------------------------------------------------------------------
-// 6. The round-off floor
+// 5. The round-off floor
 //
 // With tolerance 0 the solve can only end where no step decreases E, which
 // solver.h documents as kLineSearchFailed ("no step decreased E (e.g. at

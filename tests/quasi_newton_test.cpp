@@ -2,8 +2,9 @@
 // their strong Wolfe line search (src/solvers/line_search.cpp): the line
 // search on its own (conditions, +∞ values, failures), the dense DFP on a
 // quadratic, the limited-memory DFP against the dense one, skipped updates,
-// the strong Wolfe conditions along real solves, agreement with Newton's
-// path energy on the small scenes, and the solver interface.
+// the strong Wolfe conditions along real solves, the round-off floor. (The
+// interface every backend shares and the agreement with Newton's path energy
+// on the small scenes are tested in backend_interface_test.)
 //
 // Every solve runs on one thread (ctest runs two test processes at once).
 
@@ -18,7 +19,6 @@
 #include <string>
 #include <vector>
 
-#include "quasi_newton_support.h"
 #include "solver_support.h"
 #include "solvers/line_search.h"
 #include "solvers/quasi_newton.h"
@@ -338,19 +338,13 @@ TEST(QuasiNewtonSolve, LimitedDfpWithFullMemoryReproducesTheDenseIterates) {
   EXPECT_GT(short_worst, 1e-5);
 }
 
-// dfp and lbfgs through solve() reach Newton's path energy within 1e-6
-// relative (quasi_newton_support.h), on every small scene but dfp on the
-// plate: that one needs ~25 000 iterations and is in quasi_newton_slow_test.
-TEST(QuasiNewtonSolve, ReachNewtonsPathEnergyOnTheSmallScenes) {
-  for (const SmallScene& s : small_scenes())
-    for (Backend backend : {Backend::kDfp, Backend::kLbfgs})
-      if (!(backend == Backend::kDfp && s.label == "plate_K3")) expect_newtons_path_energy(s, backend);
-}
-
 // ---------------------------------------------------------------------------
-// 4. The solver interface
+// 4. Limits: the round-off floor, the size of the dense inverse (the
+// interface every backend shares is tested in backend_interface_test)
 
-TEST(QuasiNewtonSolve, InterfaceLimitsAndFailures) {
+// Driven to tolerance 0, the solve ends at the round-off floor with a
+// line-search failure that says so.
+TEST(QuasiNewtonSolve, ToleranceZeroEndsInALineSearchFailure) {
   const SmallScene s = small_scenes()[2];
   PathEnergy e = make_energy(s.scene, s.steps);
   for (Backend backend : {Backend::kDfp, Backend::kLbfgs}) {
@@ -358,34 +352,14 @@ TEST(QuasiNewtonSolve, InterfaceLimitsAndFailures) {
     SolverOptions o;
     o.backend = backend;
     o.gradient_tolerance = 0.0;
-    o.max_iterations = 5;
-    VectorXd x = e.linear_interpolation();
-    SolverSummary r = solve(e, o, x);
-    EXPECT_EQ(r.status, Status::kMaxIterations) << r.message;
-    EXPECT_EQ(r.iterations, 5);
-    EXPECT_EQ(r.path_energy, e.energy(x));  // x holds the last iterate
-
-    o.max_iterations = 100;
-    o.progress = [](const IterationRecord& i) { return i.iteration < 3; };
-    x = e.linear_interpolation();
-    r = solve(e, o, x);
-    EXPECT_EQ(r.status, Status::kInterrupted);
-    EXPECT_EQ(r.iterations, 3);
-
-    // Driven to tolerance 0, the solve ends at the round-off floor with a line-search failure that says so.
-    o.progress = nullptr;
     o.max_iterations = 5000;
-    x = e.linear_interpolation();
-    r = solve(e, o, x);
+    o.threads = 1;
+    VectorXd x = e.linear_interpolation();
+    const SolverSummary r = solve(e, o, x);
     EXPECT_EQ(r.status, Status::kLineSearchFailed) << r.message;
     EXPECT_NE(r.message.find("line search failed"), std::string::npos) << r.message;
     EXPECT_LT(r.gradient_norm, 1e-5 * r.initial_gradient_norm);
     std::printf("%s to tolerance 0: %s\n", to_string(backend).c_str(), r.message.c_str());
-
-    VectorXd collapsed = e.linear_interpolation();
-    collapsed.head(3 * e.num_free_vertices()).setZero();  // shell 1 at one point
-    ASSERT_TRUE(std::isinf(e.energy(collapsed)));
-    EXPECT_THROW(solve(e, o, collapsed), InputError);
   }
 }
 
