@@ -93,6 +93,9 @@ TEST_P(BackendInterface, LimitAndCallbackStopWithTheIterate) {
     EXPECT_EQ(s.iterations, limit);
     EXPECT_TRUE(saw_the_history(seen, s));
     EXPECT_TRUE(consistent(s));
+    if (GetParam().monotone) {
+      EXPECT_TRUE(decreases_monotonically(s));
+    }
     EXPECT_NEAR(s.path_energy, energy_.energy(x), 1e-13 * s.path_energy);
     EXPECT_NEAR(s.gradient_norm, gradient_norm(energy_, x), 1e-12 * s.gradient_norm);
     if (limit == 0) {
