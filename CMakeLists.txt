@@ -63,6 +63,7 @@ add_library(shellnewton_lib SHARED
   src/energy/path_energy.cpp
   src/energy/hessian_pattern.cpp
   src/linalg/sparse_cholesky.cpp
+  src/linalg/sparse_ldlt.cpp
   src/solvers/monitor.cpp
   src/solvers/newton.cpp
   src/solvers/ipopt.cpp
@@ -95,6 +96,7 @@ target_link_libraries(shellnewton_lib
           SUNDIALS::kinsol_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsolklu_shared
           SUNDIALS::sunmatrixsparse_shared
           nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus ${CMAKE_DL_LIBS})
+target_link_libraries(shellnewton_lib PRIVATE shellnewton::mumps)
 
 # The command-line tool.
 add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp

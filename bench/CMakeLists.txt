@@ -19,3 +19,8 @@ target_compile_options(bench_quasi_newton PRIVATE ${SHELLNEWTON_WARNINGS})
 target_compile_definitions(bench_quasi_newton PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
                                                       SHELLNEWTON_BENCH_RESULTS="${PROJECT_SOURCE_DIR}/bench/results")
 target_link_libraries(bench_quasi_newton PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
+add_executable(bench_ldlt bench_ldlt.cpp)
+target_compile_options(bench_ldlt PRIVATE ${SHELLNEWTON_WARNINGS})
+target_compile_definitions(bench_ldlt PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+target_include_directories(bench_ldlt PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(bench_ldlt PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)

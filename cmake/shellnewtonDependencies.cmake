@@ -21,6 +21,14 @@ pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt>=3.11)
 add_library(shellnewton::ipopt INTERFACE IMPORTED)
 target_link_libraries(shellnewton::ipopt INTERFACE PkgConfig::IPOPT)
 
+# MUMPS, sequential (libmumps-seq-dev: the build Ipopt links), for the kinsol
+# backend's symmetric-indefinite LDLᵀ. Debian ships no CMake package.
+find_path(MUMPS_INCLUDE_DIR dmumps_c.h REQUIRED)
+find_library(DMUMPS_SEQ_LIBRARY dmumps_seq REQUIRED)
+add_library(shellnewton::mumps INTERFACE IMPORTED)
+target_include_directories(shellnewton::mumps SYSTEM INTERFACE ${MUMPS_INCLUDE_DIR})
+target_link_libraries(shellnewton::mumps INTERFACE ${DMUMPS_SEQ_LIBRARY})
+
 # The BLAS that CHOLMOD and MUMPS load is chosen by Debian's alternatives
 # (libblas.so.3). The reference BLAS makes supernodal factorisation several
 # times slower, so say which one is linked and refuse the reference one.

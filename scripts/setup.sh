@@ -13,7 +13,7 @@ SHELLNEWTON_BUILD_DIR="${SHELLNEWTON_BUILD_DIR:-$SHELLNEWTON_ROOT/build}"
 # Exactly what building and testing needs (keep README.md "Set-up" in sync).
 SHELLNEWTON_PACKAGES=(
   build-essential cmake pkg-config
-  libeigen3-dev libsuitesparse-dev coinor-libipopt-dev libsundials-dev libmumps-dev
+  libeigen3-dev libsuitesparse-dev coinor-libipopt-dev libsundials-dev libmumps-dev libmumps-seq-dev
   libopenmesh-dev libopenblas-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev

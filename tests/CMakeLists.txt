@@ -43,3 +43,4 @@ add_test(NAME install_consumer
 shellnewton_test(projected_hessian_test)
 shellnewton_test(quasi_newton_test)
 shellnewton_test(quasi_newton_slow_test PROPERTIES LABELS slow TIMEOUT 1800)
+shellnewton_test(sparse_ldlt_test)
