@@ -69,12 +69,8 @@ const std::map<std::string, LdltOrdering> kOrderings = {
 }  // namespace
 
 int main(int argc, char** argv) {
-  auto given = bench::parse_options(argc, argv,
-                                    {{"data", SHELLNEWTON_DATA_DIR},
-                                     {"out", "."},
-                                     {"threads", "2"},
-                                     {"repeats", "3"},
-                                     {"orderings", "amd,amf,scotch,pord,qamd,auto"}});
+  auto given = bench::parse_options(argc, argv, {{"data", SHELLNEWTON_DATA_DIR}, {"out", "."}, {"threads", "2"},
+                                                 {"repeats", "3"}, {"orderings", "amd,amf,scotch,pord,qamd,auto"}});
   const int threads = std::stoi(given["threads"]), repeats = std::stoi(given["repeats"]);
   detail::set_blas_threads(threads);
   PathEnergy path = bench::fixed_base_finger(given["data"]);

@@ -345,3 +345,79 @@ INSTANTIATE_TEST_SUITE_P(Variants, KinsolInterface, ::testing::ValuesIn(kVariant
 
 }  // namespace
 }  // namespace shellnewton
+
+namespace shellnewton {
+namespace {
+
+// ---------------------------------------------------------------------------
+// 4. The direct variant's indefinite branch (MUMPS LDLᵀ)
+//
+// From the linear interpolation of the plate (K = 3) J = H + σI is
+// indefinite (dense eigenvalues): the direct variant solves its Newton
+// systems by LDLᵀ, says so in the message with the largest number of
+// negative eigenvalues met, and still ends at newton's minimum.
+TEST(KinsolDirectIndefinite, SolvesIndefiniteNewtonSystemsByLdltAndAgreesWithNewton) {
+  const SmallScene c = small_scenes()[0];
+  const NewtonReference& newton = newton_reference(c);
+  ASSERT_EQ(newton.summary.status, Status::kConverged) << newton.summary.message;
+  PathEnergy e = make_energy(c.scene, c.steps);
+  const VectorXd start = e.linear_interpolation();
+  VectorXd x = start;
+  const SolverSummary s = solve(e, tight_options(e, x, Backend::kKinsol, KinsolLinearSolver::kDirect), x);
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  ASSERT_GE(s.history.size(), 2u);
+
+  // The first Newton system: H at the start shifted by the σ recorded for it.
+  const double sigma = s.history[1].regularization;
+  ASSERT_GT(sigma, 0.0);
+  const VectorXd eigenvalues = hessian_eigenvalues(e, start).array() + sigma;
+  const int negative = static_cast<int>((eigenvalues.array() < 0).count());
+  std::printf("%s\nstart: %d negative eigenvalues of H + %.3e I (smallest %.3e)\n", s.message.c_str(), negative, sigma,
+              eigenvalues[0]);
+  ASSERT_GE(negative, 1);
+
+  int indefinite = 0, systems = 0, most_negative = 0;
+  const std::size_t at = s.message.find("J indefinite in ");
+  ASSERT_NE(at, std::string::npos) << s.message;
+  ASSERT_EQ(std::sscanf(s.message.c_str() + at, "J indefinite in %d of %d Newton systems (LDL^T; up to %d", &indefinite,
+                        &systems, &most_negative),
+            3)
+      << s.message;
+  EXPECT_GE(indefinite, 1);
+  EXPECT_EQ(systems, s.iterations);
+  // One LLᵀ attempt per system, one LDLᵀ per indefinite one, one LLᵀ for the end point's inertia.
+  EXPECT_EQ(s.factorizations, systems + indefinite + 1);
+  EXPECT_GE(most_negative, negative);
+
+  EXPECT_LE(std::abs(s.path_energy - newton.summary.path_energy), 1e-8 * newton.summary.path_energy);
+  const std::vector<Vertices> shells = e.shells(x);
+  for (std::size_t k = 1; k + 1 < shells.size(); ++k)
+    EXPECT_LE(aligned_distance(shells[k], newton.shells[k]), 1e-6) << "shell " << k;
+}
+
+
+// At the turned plate's saddle (section 2) the message gives the saddle's
+// index: the negative eigenvalues of H + δI, δ = 1e-8 max|diag H| (no rigid
+// modes, the boundary is fixed), by the LDLᵀ's inertia; dense eigenvalues
+// agree.
+TEST_P(KinsolSaddle, ReportsTheIndexOfTheSaddle) {
+  const Scene scene = turned_plate();
+  PathEnergy e = make_energy(scene, 2);
+  VectorXd x = flat_start(e, scene);
+  const SolverSummary s = solve(e, tight_options(e, x, Backend::kKinsol, GetParam()), x);
+  ASSERT_EQ(s.status, Status::kSaddle) << s.message;
+  Eigen::SparseMatrix<double> upper;
+  e.hessian(x, upper);
+  const double delta = 1e-8 * upper.diagonal().cwiseAbs().maxCoeff();
+  const VectorXd eigenvalues = hessian_eigenvalues(e, x).array() + delta;
+  const int negative = static_cast<int>((eigenvalues.array() < 0).count());
+  const std::size_t at = s.message.find("its LDL^T has ");
+  ASSERT_NE(at, std::string::npos) << s.message;
+  int reported = -1;
+  ASSERT_EQ(std::sscanf(s.message.c_str() + at, "its LDL^T has %d negative pivots", &reported), 1) << s.message;
+  std::printf("%s\ndense: %d negative eigenvalues of H + %.3e I\n", s.message.c_str(), negative, delta);
+  EXPECT_GE(negative, 1);
+  EXPECT_EQ(reported, negative);
+}
+}  // namespace
+}  // namespace shellnewton

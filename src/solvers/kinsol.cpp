@@ -4,22 +4,27 @@
 // kinsol_linear_solver):
 //
 // direct: a custom SUNLinearSolver that solves J p = −F exactly: CHOLMOD's
-//   supernodal LLᵀ of J when J is positive definite, else a simplicial LDLᵀ
-//   (Eigen, no pivoting; a zero pivot is reported as an error) of the same,
-//   indefinite J. A root finder may use the indefinite Jacobian, and must:
-//   KINSOL's line search takes a direct solve as exact (slope −‖F‖² of
-//   ½‖F‖²), which holds for any nonsingular J but not for a Hessian shifted
-//   into positive definiteness, whose direction need not descend on ½‖F‖²
-//   at all. The exact Newton step is also what lets the backend land on (and
-//   report) saddles. Both factorisations are analysed once. KLU
+//   supernodal LLᵀ of J when J is positive definite, else MUMPS' multifrontal
+//   LDLᵀ with pivoting (SparseLdlt; a zero pivot is reported as an error) of
+//   the same, indefinite J. A root finder may use the indefinite Jacobian,
+//   and must: KINSOL's line search takes a direct solve as exact (slope
+//   −‖F‖² of ½‖F‖²), which holds for any nonsingular J but not for a Hessian
+//   shifted into positive definiteness, whose direction need not descend on
+//   ½‖F‖² at all. The exact Newton step is also what lets the backend land
+//   on (and report) saddles. Both factorisations are analysed once. KLU
 //   (SUNLinSol_KLU, default ordering) on the full Hessian was measured on
 //   the finger (32739 unknowns): its first factorisation had not finished
-//   after 4 CPU minutes and 1.9 GB, where CHOLMOD takes ~0.7 s. The price
-//   of exactness is the indefinite case: on the finger the simplicial LDLᵀ
-//   costs ~65 CPU s per factorisation (the supernodal LLᵀ ~1.4), and far
-//   from the solution the exact, indefinite Newton direction is a poor one
-//   for ½‖F‖² (line-search steps 0.05, 0.04). A multifrontal LDLᵀ with
-//   pivoting (MUMPS) would remove the cost, not the poor directions.
+//   after 4 CPU minutes and 1.9 GB, where CHOLMOD takes ~0.7 s. Eigen's
+//   simplicial LDLᵀ, used before MUMPS, took ~65 CPU s per factorisation.
+//   LLᵀ first still pays (bench_ldlt and the finger run, CPU seconds on one
+//   thread): where J is indefinite CHOLMOD stops at the first negative pivot
+//   after 0.04–0.06 s, 2 % of MUMPS' 2.1–2.5 s; where it is positive
+//   definite its 1.6 s save a third. MUMPS' ordering is PORD, the fewest
+//   flops there (46 GFlop; AMF 62, SCOTCH 68, AMD 86). What remains is the
+//   direction: far from the solution the exact Newton direction of the
+//   indefinite J (266 negative eigenvalues on the finger at the start) is a
+//   poor one for ½‖F‖²: line-search steps 0.0009–0.05, ‖∇E‖ 1.99 → 0.30 in
+//   63 iterations where newton converges in 11.
 // krylov: SPGMR, right-preconditioned, on exact Hessian–vector products
 //   (jtimes: the upper triangle assembled at the linearisation point, applied
 //   as a symmetric sparse product; no differencing). Preconditioner: CHOLMOD
@@ -57,11 +62,13 @@
 // and reported as line_search_failed.
 //
 // Minimum or saddle. KINSOL's iterates need not decrease E (the message
-// reports how often E rose), and a root of ∇E may be a saddle. At a point
-// meeting the tolerance, CHOLMOD factorises H + δI, δ = σ + 1e-8 max|diag H|
-// (σ covers the rigid near-null modes); if that is not positive definite the
-// status is saddle, with the shift of the ladder δ, 4δ, 16δ, … that makes it
-// positive definite bracketing the smallest eigenvalue.
+// reports how often E rose, and for direct in how many Newton systems J was
+// indefinite), and a root of ∇E may be a saddle. At a point meeting the
+// tolerance, CHOLMOD factorises H + δI, δ = σ + 1e-8 max|diag H| (σ covers
+// the rigid near-null modes): one LLᵀ, the cheapest test where the answer is
+// the usual "minimum". If that is not positive definite the status is
+// saddle, and one LDLᵀ of H + δI gives its index, the number of negative
+// eigenvalues (a ladder of Cholesky shifts would only bracket the smallest).
 
 #include <kinsol/kinsol.h>
 #include <kinsol/kinsol_ls.h>
@@ -70,16 +77,17 @@
 #include <sunlinsol/sunlinsol_spgmr.h>
 #include <sunmatrix/sunmatrix_sparse.h>
 
-#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
 #include <cstdlib>
+#include <exception>
 #include <memory>
 #include <shellnewton/errors.h>
 #include <string>
 
 #include "linalg/sparse_cholesky.h"
+#include "linalg/sparse_ldlt.h"
 #include "solvers/monitor.h"
 
 namespace shellnewton::detail {
@@ -176,6 +184,11 @@ class KinsolMinimizer {
   static int free_solver(SUNLinearSolver s);
   LinearSolver make_linear_solver(SUNContext context);
   int factorize_jacobian();
+  // Runs a linear-algebra callback body; an exception (a failed
+  // factorisation or solve) must not cross KINSOL's C frames: it stops the
+  // solve with its message instead.
+  template <class F>
+  int guarded(F&& work);
 
   bool start_iteration(const Eigen::VectorXd& u);
   void accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad);
@@ -185,6 +198,8 @@ class KinsolMinimizer {
   void finish_at_the_end(int flag);
   void finish_stationary();
   std::string descent_report() const;
+  std::string jacobian_report() const;
+  std::string saddle_index(double delta);
 
   SolveMonitor& monitor_;
   const SolverOptions& options_;
@@ -216,8 +231,10 @@ class KinsolMinimizer {
 
   // direct: the factorisation of J = H + σI.
   SparseCholesky cholesky_;
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Upper> ldlt_;
+  SparseLdlt ldlt_;
   bool cholesky_analysed_ = false, ldlt_analysed_ = false, positive_definite_ = false;
+  // J's inertia over the Newton systems, for the message.
+  int direct_systems_ = 0, indefinite_systems_ = 0, most_negative_pivots_ = 0;
 
   SUNLinearSolver inner_ = nullptr;  // krylov: SPGMR
 };
@@ -324,19 +341,34 @@ int KinsolMinimizer::inner_initialize(SUNLinearSolver s) {
   return m.krylov_ ? SUNLinSolInitialize(m.inner_) : SUNLS_SUCCESS;
 }
 
-// J = H + σI by CHOLMOD's LLᵀ if positive definite, else by LDLᵀ.
+template <class F>
+int KinsolMinimizer::guarded(F&& work) {
+  try {
+    return work();
+  } catch (const std::exception& e) {
+    stop_ = Stop::kError;
+    error_ = e.what();
+    return SUNLS_PACKAGE_FAIL_UNREC;
+  }
+}
+
+// J = H + σI by CHOLMOD's LLᵀ if positive definite, else by MUMPS' LDLᵀ.
 int KinsolMinimizer::factorize_jacobian() {
   return monitor_.linear_algebra([&] {
     if (!cholesky_analysed_) cholesky_.analyze(hessian_);
     cholesky_analysed_ = true;
+    ++direct_systems_;
     monitor_.count_factorization();
     positive_definite_ = cholesky_.factorize(hessian_, shift_);
     if (positive_definite_) return SUNLS_SUCCESS;
-    if (!ldlt_analysed_) ldlt_.analyzePattern(hessian_);
+    if (!ldlt_analysed_) ldlt_.analyze(hessian_);
     ldlt_analysed_ = true;
     monitor_.count_factorization();
-    ldlt_.setShift(shift_).factorize(hessian_);
-    if (ldlt_.info() == Eigen::Success) return SUNLS_SUCCESS;
+    if (ldlt_.factorize(hessian_, shift_)) {
+      ++indefinite_systems_;
+      most_negative_pivots_ = std::max(most_negative_pivots_, ldlt_.negative_pivots());
+      return SUNLS_SUCCESS;
+    }
     stop_ = Stop::kError;
     error_ = "the Jacobian H + " + format(shift_) + " I is singular (a zero pivot in its LDL^T factorisation)";
     return SUNLS_PACKAGE_FAIL_UNREC;
@@ -346,15 +378,17 @@ int KinsolMinimizer::factorize_jacobian() {
 int KinsolMinimizer::inner_setup(SUNLinearSolver s, SUNMatrix A) {
   KinsolMinimizer& m = owner(s);
   // The preconditioner setup (inside SPGMR's) counts and times itself.
-  return m.krylov_ ? SUNLinSolSetup(m.inner_, A) : m.factorize_jacobian();
+  return m.krylov_ ? SUNLinSolSetup(m.inner_, A) : m.guarded([&] { return m.factorize_jacobian(); });
 }
 
 int KinsolMinimizer::inner_solve(SUNLinearSolver s, SUNMatrix A, N_Vector x, N_Vector b, realtype tol) {
   KinsolMinimizer& m = owner(s);
   const int flag = m.monitor_.linear_algebra([&] {
     if (m.krylov_) return SUNLinSolSolve(m.inner_, A, x, b, tol);
-    view(x) = m.positive_definite_ ? m.cholesky_.solve(view(b)) : Eigen::VectorXd(m.ldlt_.solve(view(b)));
-    return SUNLS_SUCCESS;
+    return m.guarded([&] {
+      view(x) = m.positive_definite_ ? m.cholesky_.solve(view(b)) : m.ldlt_.solve(view(b));
+      return SUNLS_SUCCESS;
+    });
   });
   m.monitor_.count_linear_solve();
   if (m.krylov_) {
@@ -485,7 +519,8 @@ void KinsolMinimizer::finish_at_the_end(int flag) {
   }
   const std::string end = "gradient norm " + format(gradient_norm_) + " (tolerance " + format(monitor_.tolerance()) + ")";
   if (stop_ == Stop::kInterrupted)
-    return monitor_.finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration_), energy_,
+    return monitor_.finish(Status::kInterrupted,
+                           "interrupted after iteration " + std::to_string(iteration_) + jacobian_report(), energy_,
                            gradient_norm_);
   if (stop_ == Stop::kConverged) return finish_stationary();
   if (stop_ == Stop::kError) return monitor_.finish(Status::kError, error_, energy_, gradient_norm_);
@@ -493,7 +528,8 @@ void KinsolMinimizer::finish_at_the_end(int flag) {
   switch (flag) {
     case KIN_MAXITER_REACHED:
       return monitor_.finish(Status::kMaxIterations,
-                             name + ": stopped after " + std::to_string(iteration_) + " iterations with " + end,
+                             name + ": stopped after " + std::to_string(iteration_) + " iterations with " + end +
+                                 jacobian_report(),
                              energy_, gradient_norm_);
     case KIN_SUCCESS:
     case KIN_INITIAL_GUESS_OK:
@@ -502,8 +538,9 @@ void KinsolMinimizer::finish_at_the_end(int flag) {
     case KIN_LINESEARCH_BCFAIL:
     case KIN_MXNEWT_5X_EXCEEDED:
       return monitor_.finish(Status::kLineSearchFailed,
-                             name + ": KINSOL's line search on |grad E|^2 made no more progress at " + end, energy_,
-                             gradient_norm_);
+                             name + ": KINSOL's line search on |grad E|^2 made no more progress at " + end +
+                                 jacobian_report(),
+                             energy_, gradient_norm_);
     case KIN_SYSFUNC_FAIL:
     case KIN_REPTD_SYSFUNC_ERR:
       if (collapsed_)
@@ -523,6 +560,15 @@ std::string KinsolMinimizer::descent_report() const {
   return "; E rose in " + std::to_string(energy_rises_) + " of " + std::to_string(iteration_) + " iterations";
 }
 
+// direct: in how many Newton systems J was indefinite (solved by LDLᵀ).
+std::string KinsolMinimizer::jacobian_report() const {
+  if (krylov_ || direct_systems_ == 0) return "";
+  const std::string systems = std::to_string(direct_systems_) + " Newton systems";
+  if (indefinite_systems_ == 0) return "; J positive definite in all " + systems;
+  return "; J indefinite in " + std::to_string(indefinite_systems_) + " of " + systems + " (LDL^T; up to " +
+         std::to_string(most_negative_pivots_) + " negative eigenvalues)";
+}
+
 // The iterate meets the tolerance: a minimum, or a saddle if the Hessian
 // (beyond its rigid near-null modes) is not positive semidefinite.
 void KinsolMinimizer::finish_stationary() {
@@ -533,23 +579,39 @@ void KinsolMinimizer::finish_stationary() {
     Eigen::VectorXd grad;
     monitor_.hessian(x_, hessian_, grad);
   }
-  SparseCholesky cholesky;
-  monitor_.linear_algebra([&] { cholesky.analyze(hessian_); });
-  const double floor = negligible_shift(hessian_);
-  const double delta = rigid_shift(gradient_norm_) + floor;
-  const double shift = factorize_positive_definite(monitor_, cholesky, hessian_, delta, floor);
-  if (shift == delta)
+  const double delta = rigid_shift(gradient_norm_) + negligible_shift(hessian_);
+  const bool minimum = monitor_.linear_algebra([&] {
+    SparseCholesky cholesky;
+    cholesky.analyze(hessian_);
+    monitor_.count_factorization();
+    return cholesky.factorize(hessian_, delta);
+  });
+  const std::string shifted = "H + " + format(delta) + " I";
+  if (minimum)
     return monitor_.finish(Status::kConverged,
-                           stationary + "; a minimum: H + " + format(delta) + " I is positive definite" +
-                               descent_report(),
+                           stationary + "; a minimum: " + shifted + " is positive definite" + descent_report() +
+                               jacobian_report(),
                            energy_, gradient_norm_);
-  const std::string estimate = shift > 0 ? "H + tau I is positive definite from tau = " + format(shift) +
-                                               ", not from tau / 4 (smallest eigenvalue in (-tau, -tau / 4])"
-                                         : "H + tau I is not positive definite for any tau tried";
   monitor_.finish(Status::kSaddle,
-                  stationary + " but not a minimum: H + " + format(delta) + " I is indefinite, " + estimate +
-                      descent_report(),
+                  stationary + " but not a minimum: " + shifted + " is not positive definite; " +
+                      saddle_index(delta) + descent_report() + jacobian_report(),
                   energy_, gradient_norm_);
+}
+
+// The number of negative eigenvalues of H + δI (the saddle's index) by one
+// LDLᵀ, where a ladder of Cholesky shifts would only bracket the smallest.
+std::string KinsolMinimizer::saddle_index(double delta) {
+  try {
+    return monitor_.linear_algebra([&] {
+      if (!ldlt_analysed_) ldlt_.analyze(hessian_);
+      ldlt_analysed_ = true;
+      monitor_.count_factorization();
+      if (!ldlt_.factorize(hessian_, delta)) return std::string("it is singular (a zero pivot in its LDL^T)");
+      return "its LDL^T has " + std::to_string(ldlt_.negative_pivots()) + " negative pivots (eigenvalues)";
+    });
+  } catch (const std::exception& e) {
+    return std::string("its inertia is unknown: ") + e.what();
+  }
 }
 
 }  // namespace
