@@ -5,7 +5,7 @@
 // the first positive definite H + τI of a shift ladder. Per method the
 // analysis time, the median factorisation time (CPU seconds) over the repeats, and for
 // MUMPS the inertia, the relative residual and backward error of one solve,
-// nnz(L) and flops; writes JSON.
+// nnz(L) and flops; writes JSON and CSV.
 //
 //   bench_ldlt [--data DIR] [--out DIR] [--threads N] [--repeats R]
 //              [--orderings amd,amf,scotch,pord,qamd,auto]
@@ -94,11 +94,14 @@ int main(int argc, char** argv) {
     bool positive_definite = false;
     for (int r = 0; r < repeats; ++r)
       times.push_back(seconds([&] { positive_definite = cholesky.factorize(upper, shift); }));
-    std::printf("cholmod LLT, shift %.3g: analysis %.2f s, factorisation %.2f s (median of %d), %s, nnz(L) %.3g\n",
+    std::printf("cholmod LLT, shift %.3g: analysis %.2f s, factorisation %.2f s (median of %d), %s, nnz(L) %.3g, "
+                "%.3g Gflop\n",
                 shift, cholmod_analysis, median(times), repeats,
-                positive_definite ? "positive definite" : "not positive definite", cholesky.factor_nonzeros());
+                positive_definite ? "positive definite" : "not positive definite", cholesky.factor_nonzeros(),
+                1e-9 * cholesky.flop_count());
     runs.push_back({{"method", "cholmod"}, {"shift", shift}, {"analysis_seconds", cholmod_analysis},
-                    {"factorization_seconds", times}, {"positive_definite", positive_definite}});
+                    {"factorization_seconds", times}, {"positive_definite", positive_definite},
+                    {"flops", cholesky.flop_count()}});
   }
   for (const std::string& name : bench::split(given["orderings"])) {
     if (!kOrderings.count(name)) {
@@ -132,4 +135,11 @@ int main(int argc, char** argv) {
     }
   }
   std::ofstream(given["out"] + "/bench_ldlt.json") << nlohmann::json({{"threads", threads}, {"runs", runs}}).dump(2);
+  std::ofstream csv(given["out"] + "/bench_ldlt.csv");
+  csv << "method,shift,analysis_seconds,median_factorization_seconds,negative_pivots,flops\n";
+  for (const nlohmann::json& r : runs)
+    csv << r["method"].get<std::string>() << ',' << r["shift"] << ',' << r["analysis_seconds"] << ','
+        << median(r["factorization_seconds"].get<std::vector<double>>()) << ',' << r.value("negative_pivots", -1) << ','
+        << r.value("flops", 0.0) << '\n';
+  std::printf("wrote %s/bench_ldlt.json and bench_ldlt.csv\n", given["out"].c_str());
 }
