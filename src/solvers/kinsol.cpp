@@ -23,8 +23,11 @@
 //   flops there (46 GFlop; AMF 62, SCOTCH 68, AMD 86). What remains is the
 //   direction: far from the solution the exact Newton direction of the
 //   indefinite J (266 negative eigenvalues on the finger at the start) is a
-//   poor one for ½‖F‖²: line-search steps 0.0009–0.05, ‖∇E‖ 1.99 → 0.30 in
-//   63 iterations where newton converges in 11.
+//   poor one for ½‖F‖². On the finger the direct variant converges to
+//   newton's minimum (E equal to 15 digits) in 76 iterations where newton
+//   takes 11: J is indefinite in 68 of them, the median line-search step of
+//   the first 50 is 0.013 (‖∇E‖ 1.99 → 1.13), full steps come only in the
+//   last 6, and the iterations, not the factorisations, are the cost.
 // krylov: SPGMR, right-preconditioned, on exact Hessian–vector products
 //   (jtimes: the upper triangle assembled at the linearisation point, applied
 //   as a symmetric sparse product; no differencing). Preconditioner: CHOLMOD
