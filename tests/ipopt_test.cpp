@@ -390,7 +390,9 @@ TEST(IpoptIndefinite, IndefiniteStartNeedsInertiaCorrections) {
   VectorXd x = e.linear_interpolation() + random_vector(rng, e.num_unknowns(), 0.1 * edge);
   ASSERT_LT(smallest_eigenvalue(e, x), 0.0);
 
-  const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, tight_options(e, x, Backend::kIpopt), x);
+  SolverOptions o = tight_options(e, x, Backend::kIpopt);
+  o.ipopt_options = {{"shellnewton_hessian", "exact"}};  // the projected phase would need no correction
+  const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, o, x);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   ASSERT_GE(s.history.size(), 2u);
   EXPECT_GT(s.history[1].regularization, 0.0);
@@ -402,6 +404,80 @@ TEST(IpoptIndefinite, IndefiniteStartNeedsInertiaCorrections) {
   EXPECT_EQ(s.history.back().regularization, 0.0);
   EXPECT_GT(smallest_eigenvalue(e, x), 0.0);
   EXPECT_TRUE(consistent(s, e, x));
+}
+
+// ---------------------------------------------------------------------------
+// 6. The Hessian phases: projected (with the shift β = 1e-8 max |diag H|)
+// far from the minimiser, exact near it.
+
+class IpoptHessianPhases : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    scene_.fixed = {0, 10, 60, 110, 120};  // as IpoptIndefinite: no gauge
+    Rng rng(51);
+    start_ = energy_.linear_interpolation() +
+             random_vector(rng, energy_.num_unknowns(), 0.1 * mean_edge_length(scene_.topology, scene_.start));
+  }
+  SolverSummary solve_with(const std::string& hessian, VectorXd& x) {
+    SolverOptions o = tight_options(energy_, start_, Backend::kIpopt);
+    if (!hessian.empty()) o.ipopt_options = {{"shellnewton_hessian", hessian}};
+    x = start_;
+    return solve_and_print("plate K=3, indefinite start, Hessian " + (hessian.empty() ? "default" : hessian), energy_,
+                           o, x);
+  }
+  Scene scene_ = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  PathEnergy energy_ = make_energy(scene_, 3);
+  VectorXd start_;
+};
+
+// The first step is on the projected Hessian: its shift is β at the start
+// and no inertia correction is needed, where the exact Hessian needs one
+// (IpoptIndefinite). The last steps are on the exact Hessian (no shift at
+// all) and converge superlinearly; the limit is the exact-Hessian run's,
+// which needs more factorisations.
+TEST_F(IpoptHessianPhases, ProjectedFarFromTheMinimiserExactNearIt) {
+  Eigen::SparseMatrix<double> projected;
+  energy_.projected_hessian(start_, projected);
+  const double beta = 1e-8 * projected.diagonal().cwiseAbs().maxCoeff();
+  ASSERT_LT(smallest_eigenvalue(energy_, start_), 0.0);
+
+  VectorXd x, y;
+  const SolverSummary s = solve_with("", x);
+  const SolverSummary exact = solve_with("exact", y);
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  ASSERT_EQ(exact.status, Status::kConverged) << exact.message;
+  EXPECT_TRUE(consistent(s, energy_, x));
+  std::printf("projected then exact: %d iterations, %ld factorisations, %ld inertia corrections; exact: %d, %ld, %ld\n",
+              s.iterations, s.factorizations, s.inertia_corrections, exact.iterations, exact.factorizations,
+              exact.inertia_corrections);
+  ASSERT_GE(s.history.size(), 4u);
+  EXPECT_NEAR(s.history[1].regularization, beta, 1e-12 * beta);
+  EXPECT_LT(s.factorizations, exact.factorizations);
+  const std::size_t last = s.history.size() - 1;
+  for (std::size_t k = last - 1; k <= last; ++k) EXPECT_EQ(s.history[k].regularization, 0.0) << "iteration " << k;
+  // Superlinear: the last exact steps cut ‖∇E‖ by more than 100 each; the
+  // projected steps here cut it by 3 to 5.
+  for (std::size_t k = last - 1; k <= last; ++k)
+    EXPECT_LT(s.history[k].gradient_norm, 1e-2 * s.history[k - 1].gradient_norm) << "iteration " << k;
+  EXPECT_NEAR(s.path_energy, exact.path_energy, 1e-10 * exact.path_energy);
+  const std::vector<Vertices> a = energy_.shells(x), b = energy_.shells(y);
+  for (std::size_t k = 1; k + 1 < a.size(); ++k) EXPECT_LE(max_vertex_distance(a[k], b[k]), 1e-6) << "shell " << k;
+}
+
+// shellnewton_hessian is checked like Ipopt's own string options.
+TEST_F(IpoptInterface, HessianOptionValueIsChecked) {
+  SolverOptions o = options();
+  o.ipopt_options = {{"shellnewton_hessian", "projected"}};
+  VectorXd x = start_;
+  try {
+    solve(energy_, o, x);
+    ADD_FAILURE() << "no exception";
+  } catch (const InputError& error) {
+    const std::string what = error.what();
+    std::printf("%s\n", what.c_str());
+    EXPECT_NE(what.find("projected-then-exact exact"), std::string::npos) << what;
+  }
+  EXPECT_EQ(x, start_);
 }
 
 }  // namespace

@@ -1,6 +1,31 @@
 // The ipopt backend: Ipopt 3.11 (filter line search, inertia-corrected
 // Newton steps on the KKT system, factorised by MUMPS) on the exact gradient
-// and the exact Hessian of the path energy.
+// of the path energy, with a semidefinite projection of its Hessian far from
+// the minimiser and the exact Hessian near it.
+//
+// Hessian phases (option shellnewton_hessian, registered beside Ipopt's:
+// projected-then-exact, the default, or exact). Far from the minimiser the
+// exact Hessian is indefinite and Ipopt's inertia correction factorises
+// H + δI for δ = 0, δ₀, 100 δ₀, … until the inertia is right (on the finger,
+// K = 8: 30 of 35 iterations, 77 factorisations), and the strongly shifted
+// step is short. So eval_h gives PathEnergy::projected_hessian plus newton's
+// shift β = 1e-8 · max |diag H| (its null space needs it): the inertia is
+// right at the first factorisation, and the record's regularization is β
+// (plus Ipopt's δ, if any). The switch is newton's rule, decided in the
+// intermediate callback for the next eval_h: exact after a projected step
+// with alpha_pr = 1; projected again after an exact step that needed an
+// inertia correction, until ‖∇E‖ has fallen below kRetryRatio times its
+// value at that step, or until a full projected step no longer halves ‖∇E‖
+// (the projection converges linearly; on double_square without this the
+// projected steps crawled at 1 % per iteration for 10 iterations). The last
+// steps are exact, so the limit and the quadratic tail are the exact
+// Hessian's; the projection only changes the path to it. An exact step that
+// Ipopt must still correct costs more than in newton (δ = 0, at least one
+// δ > 0, and a short step), so first_hessian_perturbation is set relative
+// to the Hessian's scale, 1e-3 · max |diag H| at the start (Ipopt's 1e-4
+// assumes a scale of 1): the finger's first correction needs δ ≈ 100 and
+// takes 3 factorisations instead of 5. The start's Hessian, assembled for
+// that, is the one Ipopt's first eval_h gets.
 //
 // Rigid motions (the gauge). E is invariant under a rigid motion of each
 // interior shell that keeps its fixed vertices in place. Those motions form
@@ -33,18 +58,22 @@
 // reports line_search_failed at the last regular iterate.
 //
 // Options. Ours (set first, any can be overridden through
-// SolverOptions::ipopt_options): MUMPS, the exact Hessian, a constant
-// constraint Jacobian, multipliers started at 0 (their value at the
-// solution; saves a least-squares solve), no output. mu_strategy and the
+// SolverOptions::ipopt_options): MUMPS with PORD, Ipopt's exact-Hessian
+// mode (eval_h: the phase's Hessian, above), the scaled first perturbation
+// (above), a constant constraint Jacobian, multipliers started at 0 (their
+// value at the solution; saves a least-squares solve), no output. mu_strategy and the
 // other barrier options do not matter: there are no bounds or inequalities.
-// Measured on the finger (K = 3 and 8) and kept at Ipopt's defaults: the
-// MUMPS orderings (mumps_pivot_order 0, 2, 3, 4 vs auto), mumps_scaling 0,
-// mumps_permuting_scaling 0, mumps_pivtol 0 and mumps_mem_percent 100 change
-// the CPU time by less than the noise. The inertia correction's constants
-// (finger, K = 3; default: 26 iterations, 52 factorisations): perturb_dec_fact
+// MUMPS ordering: PORD (mumps_pivot_order 4). Its flop count (RINFOG(3),
+// the projected Hessian at the start, K = 8) is the lowest MUMPS has here:
+// finger 41 GFlop (CHOLMOD with METIS: 40) against 52 for SCOTCH, which
+// Ipopt's "auto" picks (METIS is not in this MUMPS), 59 AMF, 61 AMD and
+// QAMD; cactus 226 GFlop against SCOTCH 323 (CHOLMOD 269). Measured before
+// (finger, K = 3, exact Hessian throughout) and kept at Ipopt's defaults: mumps_scaling
+// 0, mumps_permuting_scaling 0, mumps_pivtol 0 and mumps_mem_percent 100
+// changed the CPU time by less than the noise; the inertia correction's
+// constants (default: 26 iterations, 52 factorisations): perturb_dec_fact
 // 0.1 gives 37 and 95, 0.6 gives 28 and 53, perturb_inc_fact 4 gives 27 and
-// 56, first_hessian_perturbation 1 gives 26 and 50 (but its best value
-// depends on the scale of the Hessian).
+// 56.
 //
 // Counts: Ipopt's iterations are the summary's; an iteration whose Hessian
 // Ipopt regularised (regularization_size > 0) is an inertia correction; the
@@ -59,10 +88,12 @@
 #include <coin/IpTNLPAdapter.hpp>
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
 #include <exception>
+#include <limits>
 #include <shellnewton/errors.h>
 #include <string>
 #include <vector>
@@ -181,19 +212,20 @@ enum class Stop { kNone, kConverged, kInterrupted, kRestoration };
 
 class PathProblem : public Ipopt::TNLP {
  public:
-  PathProblem(SolveMonitor& monitor, const Eigen::VectorXd& start, Gauge gauge)
-      : monitor_(monitor), start_(start), gauge_(std::move(gauge)), iterate_(start) {}
+  // `projected_first`: start on the projected Hessian (else the exact one throughout).
+  PathProblem(SolveMonitor& monitor, const Eigen::VectorXd& start, Gauge gauge, bool projected_first)
+      : monitor_(monitor), start_(start), gauge_(std::move(gauge)), iterate_(start),
+        projected_first_(projected_first), exact_(!projected_first) {}
 
   // The last iterate recorded (the start until the first record) and why the callback stopped Ipopt.
   const Eigen::VectorXd& iterate() const { return iterate_; }
-  bool recorded() const { return recorded_; }
+  bool started() const { return started_; }  // Ipopt reached its first iteration
   Stop stop() const { return stop_; }
   double energy() const { return recorded_energy_; }
   double gradient_norm() const { return recorded_gradient_norm_; }
   double linear_algebra_seconds() const { return linear_algebra_seconds_; }
   // E at the start (∇E too, kept for Ipopt's first gradient).
   double start_energy() { return evaluate(start_).energy; }
-  double start_gradient_norm() { return evaluate(start_).gradient.norm(); }
   void rethrow_if_failed() const {
     if (error_) std::rethrow_exception(error_);
   }
@@ -270,9 +302,9 @@ class PathProblem : public Ipopt::TNLP {
           }
         return true;
       }
-      cache_.x = Eigen::Map<const Eigen::VectorXd>(x, n);
-      cache_.energy = monitor_.hessian(cache_.x, hessian_, cache_.gradient);
-      cache_.valid = true;
+      const Eigen::Map<const Eigen::VectorXd> at(x, n);
+      if (!start_hessian_ || at != start_) assemble_hessian(at);
+      start_hessian_ = false;
       if (!std::isfinite(cache_.energy)) return false;
       SHELLNEWTON_CHECK(hessian_.nonZeros() == nele_hess);
       Eigen::Map<Eigen::VectorXd>(values, nele_hess) = obj_factor * Eigen::Map<const Eigen::VectorXd>(hessian_.valuePtr(), nele_hess);
@@ -289,17 +321,42 @@ class PathProblem : public Ipopt::TNLP {
         return false;
       }
       note_linear_algebra_time(data);
+      if (iteration == 0) return started_ = true;  // the start, recorded before Ipopt ran
       adapter(quantities).ResortX(*data->curr()->x(), iterate_.data());
       if (regularization > 0) ++monitor_.summary().inertia_corrections;
-      return record(iteration, iteration == 0 ? 0.0 : alpha_primal, regularization);
+      if (!record(iteration, alpha_primal, regularization + step_shift_)) return false;
+      choose_hessian(alpha_primal, regularization);
+      return true;
     });
+  }
+
+  // The largest |diagonal entry| of the phase's Hessian at the start, which
+  // is kept for Ipopt's first eval_h: the scale of the Hessian.
+  double start_hessian_scale() {
+    assemble_hessian(start_);
+    start_hessian_ = true;
+    return hessian_scale_;
+  }
+
+  // The phase for the next Hessian (see the top): exact after a full
+  // projected step once ‖∇E‖ is below retry_below_ or the projection has
+  // stopped paying (the step did not halve ‖∇E‖); projected again after an
+  // exact step that needed an inertia correction.
+  void choose_hessian(double step, double regularization) {
+    if (!projected_first_) return;
+    if (step_hessian_exact_ && regularization > 0) {
+      exact_ = false;
+      retry_below_ = kRetryRatio * step_gradient_norm_;
+    } else if (!step_hessian_exact_ && step == 1.0) {
+      const bool slow = recorded_gradient_norm_ > kSlowRatio * step_gradient_norm_;
+      exact_ = slow || recorded_gradient_norm_ <= retry_below_;
+    }
   }
 
   // Records the iterate (E and ∇E at it) and decides whether to go on.
   bool record(int iteration, double step, double regularization) {
     const Evaluation& at = evaluate(iterate_);
     SHELLNEWTON_CHECK(std::isfinite(at.energy));  // Ipopt accepts only points where eval_f succeeded
-    recorded_ = true;
     recorded_energy_ = at.energy;
     recorded_gradient_norm_ = at.gradient.norm();
     if (!monitor_.record(iteration, recorded_energy_, recorded_gradient_norm_, step, regularization)) {
@@ -321,6 +378,33 @@ class PathProblem : public Ipopt::TNLP {
 
  private:
   static constexpr double kNoBound = 1e20;  // beyond Ipopt's default nlp_{lower,upper}_bound_inf = ∓1e19
+  // After an exact Hessian that needed a correction, ‖∇E‖ must fall by
+  // kRetryRatio (newton's) before the next, unless a projected step kept it
+  // above kSlowRatio times its value (linear convergence).
+  static constexpr double kRetryRatio = 0.25, kSlowRatio = 0.5;
+
+  // The phase's Hessian at x into hessian_ (E and ∇E into the cache). A
+  // projected one gets the shift β = 1e-8 · max |diag H| that its null space
+  // needs, as in newton.
+  void assemble_hessian(const Eigen::VectorXd& x) {
+    cache_.x = x;
+    cache_.energy = exact_ ? monitor_.hessian(cache_.x, hessian_, cache_.gradient)
+                           : monitor_.projected_hessian(cache_.x, hessian_, cache_.gradient);
+    cache_.valid = true;
+    step_hessian_exact_ = exact_;
+    step_gradient_norm_ = cache_.gradient.norm();
+    hessian_scale_ = 1e-300;
+    for (Eigen::Index j = 0; j < hessian_.outerSize(); ++j)
+      hessian_scale_ = std::max(hessian_scale_, std::abs(diagonal(hessian_, j)));
+    step_shift_ = exact_ ? 0.0 : 1e-8 * hessian_scale_;
+    for (Eigen::Index j = 0; j < hessian_.outerSize() && step_shift_ > 0; ++j) diagonal(hessian_, j) += step_shift_;
+  }
+  // The diagonal entry of column j: the last one of an upper CSC column.
+  static double& diagonal(Eigen::SparseMatrix<double>& upper, Eigen::Index j) {
+    const Eigen::Index last = upper.outerIndexPtr()[j + 1] - 1;
+    SHELLNEWTON_CHECK(last >= upper.outerIndexPtr()[j] && upper.innerIndexPtr()[last] == j);
+    return upper.valuePtr()[last];
+  }
 
   struct Evaluation {
     Eigen::VectorXd x, gradient;
@@ -379,7 +463,15 @@ class PathProblem : public Ipopt::TNLP {
   Evaluation cache_;
   Eigen::SparseMatrix<double> hessian_;
   Ipopt::TNLPAdapter* adapter_ = nullptr;
-  bool recorded_ = false;
+  const bool projected_first_;
+  bool exact_;                      // the phase: which Hessian eval_h gives next
+  bool step_hessian_exact_ = true;  // the Hessian of the step in progress: exact or projected,
+  double step_shift_ = 0.0;         // with this shift β,
+  double step_gradient_norm_ = 0.0;  // at a point with this ‖∇E‖
+  double hessian_scale_ = 0.0;       // and this max |diag H|
+  bool start_hessian_ = false;       // hessian_ holds the start's, for Ipopt's first eval_h
+  double retry_below_ = std::numeric_limits<double>::infinity();
+  bool started_ = false;
   double recorded_energy_ = 0.0, recorded_gradient_norm_ = 0.0;
   Stop stop_ = Stop::kNone;
   double linear_algebra_seconds_ = 0.0;
@@ -388,6 +480,9 @@ class PathProblem : public Ipopt::TNLP {
 
 // ---------------------------------------------------------------------------
 // Options
+
+constexpr const char* kHessianOption = "shellnewton_hessian";
+constexpr double kFirstPerturbation = 1e-3;  // relative to max |diag H| at the start
 
 // Parses all of `text` as T, or fails.
 template <class T>
@@ -445,6 +540,7 @@ void set_options(Ipopt::IpoptApplication& app, const SolverOptions& options) {
       {"hessian_approximation", "exact"},
       {"jac_c_constant", "yes"},       // the gauge is linear
       {"constr_mult_init_max", "0"},  // λ = 0 at the start, as at the solution: no least-squares solve
+      {"mumps_pivot_order", "4"},     // PORD: the fewest flops (see the top)
       // Stopping is ours (the callback): Ipopt's own tests are out of reach.
       {"tol", "1e-30"},
       {"acceptable_iter", "0"},
@@ -487,11 +583,29 @@ const char* status_name(Ipopt::ApplicationReturnStatus status) {
 
 
 // An application whose console is silent while the options are set
-// (Initialize() then gives the console the print_level).
+// (Initialize() then gives the console the print_level), with
+// shellnewton's own option (see the top) registered beside Ipopt's.
 Ipopt::SmartPtr<Ipopt::IpoptApplication> silent_application() {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
   app->Jnlst()->GetJournal("console")->SetAllPrintLevels(Ipopt::J_NONE);
+  app->RegOptions()->SetRegisteringCategory("shellnewton");
+  app->RegOptions()->AddStringOption2(kHessianOption, "The Hessian given to Ipopt", "projected-then-exact",
+                                      "projected-then-exact", "PSD-projected far from the minimiser, exact near it",
+                                      "exact", "the exact Hessian throughout");
   return app;
+}
+
+// Ipopt's first inertia correction tries δ = first_hessian_perturbation,
+// then 100 times more until the inertia is right; its default, 1e-4, assumes
+// a Hessian of order 1. Ours is relative to the Hessian's scale (unless the
+// caller set it). The start's Hessian is then already assembled for Ipopt; a
+// solve that makes no iteration assembles none.
+void set_first_perturbation(Ipopt::IpoptApplication& app, PathProblem& problem) {
+  double given = 0.0;
+  int max_iterations = 0;
+  app.Options()->GetIntegerValue("max_iter", max_iterations, "");
+  if (max_iterations == 0 || app.Options()->GetNumericValue("first_hessian_perturbation", given, "")) return;
+  set_option(app, "first_hessian_perturbation", format(kFirstPerturbation * problem.start_hessian_scale()));
 }
 
 }  // namespace
@@ -514,18 +628,23 @@ void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::
   if (app->Initialize("") != Ipopt::Solve_Succeeded)  // "": no ipopt.opt from the working directory
     throw InputError("Ipopt rejected its options: " + log->last_error());
 
-  Ipopt::SmartPtr<PathProblem> problem = new PathProblem(monitor, x, rigid_gauge(monitor.path(), x));
+  std::string hessian;
+  app->Options()->GetStringValue(kHessianOption, hessian, "");
+  Ipopt::SmartPtr<PathProblem> problem =
+      new PathProblem(monitor, x, rigid_gauge(monitor.path(), x), hessian == "projected-then-exact");
   if (!std::isfinite(problem->start_energy())) throw InputError("the start path has a collapsed triangle (E = +inf)");
-  // A start within the tolerance (K = 1 among them: no unknowns, which Ipopt
-  // does not iterate on) needs no Ipopt.
-  const bool done_at_start = problem->start_gradient_norm() <= monitor.tolerance();
+  // The start is recorded before Ipopt runs: a start within the tolerance
+  // (K = 1 among them: no unknowns, which Ipopt does not iterate on) or
+  // interrupted there needs no Ipopt, nor the start's Hessian.
+  const bool go_on = problem->record(0, 0.0, 0.0);
+  if (go_on) set_first_perturbation(*app, *problem);
   const Ipopt::ApplicationReturnStatus status =
-      done_at_start ? (problem->record(0, 0.0, 0.0), Ipopt::User_Requested_Stop) : app->OptimizeTNLP(GetRawPtr(problem));
+      go_on ? app->OptimizeTNLP(GetRawPtr(problem)) : Ipopt::User_Requested_Stop;
   problem->rethrow_if_failed();
   monitor.summary().timings.factorization += problem->linear_algebra_seconds();
   const std::string ipopt = std::string("Ipopt: ") + status_name(status);
   const std::string why = log->last_error().empty() ? "" : ": " + log->last_error();
-  if (!problem->recorded()) throw InputError("Ipopt stopped before its first iteration (" + ipopt + why + ")");
+  if (go_on && !problem->started()) throw InputError("Ipopt stopped before its first iteration (" + ipopt + why + ")");
 
   x = problem->iterate();
   const double energy = problem->energy(), gradient_norm = problem->gradient_norm();
