@@ -3,7 +3,9 @@
 // agrees with the newton backend; its gauge keeps each shell aligned with
 // the start and the result does not depend on it; the solver interface
 // (iteration limit, progress callback, errors); Ipopt option pass-through
-// and its errors; inertia corrections on an indefinite start.
+// and its errors; inertia corrections on an indefinite start (with the exact
+// Hessian throughout), and the Hessian phases: projected there, exact in the
+// superlinear tail, to the same limit with fewer factorisations.
 //
 // Every solve runs on one thread; random starts and motions have fixed seeds.
 
@@ -464,19 +466,20 @@ TEST_F(IpoptHessianPhases, ProjectedFarFromTheMinimiserExactNearIt) {
   for (std::size_t k = 1; k + 1 < a.size(); ++k) EXPECT_LE(max_vertex_distance(a[k], b[k]), 1e-6) << "shell " << k;
 }
 
-// shellnewton_hessian is checked like Ipopt's own string options.
+// shellnewton_hessian is checked like Ipopt's own string options, before
+// anything is solved; both of its values are accepted.
 TEST_F(IpoptInterface, HessianOptionValueIsChecked) {
   SolverOptions o = options();
-  o.ipopt_options = {{"shellnewton_hessian", "projected"}};
-  VectorXd x = start_;
-  try {
-    solve(energy_, o, x);
-    ADD_FAILURE() << "no exception";
-  } catch (const InputError& error) {
-    const std::string what = error.what();
-    std::printf("%s\n", what.c_str());
-    EXPECT_NE(what.find("projected-then-exact exact"), std::string::npos) << what;
+  for (const char* valid : {"projected-then-exact", "exact"}) {
+    o.ipopt_options = {{"shellnewton_hessian", valid}};
+    EXPECT_EQ(o.validate(), "") << valid;
   }
+  o.ipopt_options = {{"shellnewton_hessian", "projected"}};
+  const std::string why = o.validate();
+  std::printf("%s\n", why.c_str());
+  EXPECT_NE(why.find("'shellnewton_hessian' (expected one of projected-then-exact exact)"), std::string::npos) << why;
+  VectorXd x = start_;
+  EXPECT_THROW(solve(energy_, o, x), InputError);
   EXPECT_EQ(x, start_);
 }
 
