@@ -1,9 +1,11 @@
 // The ipopt backend (src/solvers/ipopt.cpp) through solve(): on scenes with
 // fixed vertices it reaches a tight tolerance and agrees with the newton
 // backend; its gauge keeps each shell aligned with the start; Ipopt option
-// pass-through and its errors; inertia corrections on an indefinite start.
-// (The interface every backend shares, rigid motions of the start and the
-// small scenes included, is tested in backend_interface_test.)
+// pass-through and its errors; inertia corrections on an indefinite start
+// (with the exact Hessian throughout), and the Hessian phases: projected
+// there, exact in the superlinear tail, to the same limit with fewer
+// factorisations. (The interface every backend shares, rigid motions of the
+// start and the small scenes included, is tested in backend_interface_test.)
 //
 // Every solve runs on one thread; random starts and motions have fixed seeds.
 
@@ -247,7 +249,9 @@ TEST(IpoptIndefinite, IndefiniteStartNeedsInertiaCorrections) {
   VectorXd x = perturbed_interpolation(e, scene, 0.1, 51);
   ASSERT_LT(smallest_eigenvalue(e, x), 0.0);
 
-  const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, tight_options(e, x, Backend::kIpopt), x);
+  SolverOptions o = tight_options(e, x, Backend::kIpopt);
+  o.ipopt_options = {{"shellnewton_hessian", "exact"}};  // the projected phase would need no correction
+  const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, o, x);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   ASSERT_GE(s.history.size(), 2u);
   EXPECT_GT(s.history[1].regularization, 0.0);
@@ -259,6 +263,81 @@ TEST(IpoptIndefinite, IndefiniteStartNeedsInertiaCorrections) {
   EXPECT_EQ(s.history.back().regularization, 0.0);
   EXPECT_GT(smallest_eigenvalue(e, x), 0.0);
   EXPECT_TRUE(consistent(s, e, x));
+}
+
+// ---------------------------------------------------------------------------
+// 6. The Hessian phases: projected (with the shift β = 1e-8 max |diag H|)
+// far from the minimiser, exact near it.
+
+class IpoptHessianPhases : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    scene_.fixed = {0, 10, 60, 110, 120};  // as IpoptIndefinite: no gauge
+    Rng rng(51);
+    start_ = energy_.linear_interpolation() +
+             random_vector(rng, energy_.num_unknowns(), 0.1 * mean_edge_length(scene_.topology, scene_.start));
+  }
+  SolverSummary solve_with(const std::string& hessian, VectorXd& x) {
+    SolverOptions o = tight_options(energy_, start_, Backend::kIpopt);
+    if (!hessian.empty()) o.ipopt_options = {{"shellnewton_hessian", hessian}};
+    x = start_;
+    return solve_and_print("plate K=3, indefinite start, Hessian " + (hessian.empty() ? "default" : hessian), energy_,
+                           o, x);
+  }
+  Scene scene_ = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  PathEnergy energy_ = make_energy(scene_, 3);
+  VectorXd start_;
+};
+
+// The first step is on the projected Hessian: its shift is β at the start
+// and no inertia correction is needed, where the exact Hessian needs one
+// (IpoptIndefinite). The last steps are on the exact Hessian (no shift at
+// all) and converge superlinearly; the limit is the exact-Hessian run's,
+// which needs more factorisations.
+TEST_F(IpoptHessianPhases, ProjectedFarFromTheMinimiserExactNearIt) {
+  Eigen::SparseMatrix<double> projected;
+  energy_.projected_hessian(start_, projected);
+  const double beta = 1e-8 * projected.diagonal().cwiseAbs().maxCoeff();
+  ASSERT_LT(smallest_eigenvalue(energy_, start_), 0.0);
+
+  VectorXd x, y;
+  const SolverSummary s = solve_with("", x);
+  const SolverSummary exact = solve_with("exact", y);
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  ASSERT_EQ(exact.status, Status::kConverged) << exact.message;
+  EXPECT_TRUE(consistent(s, energy_, x));
+  std::printf("projected then exact: %d iterations, %ld factorisations, %ld inertia corrections; exact: %d, %ld, %ld\n",
+              s.iterations, s.factorizations, s.inertia_corrections, exact.iterations, exact.factorizations,
+              exact.inertia_corrections);
+  ASSERT_GE(s.history.size(), 4u);
+  EXPECT_NEAR(s.history[1].regularization, beta, 1e-12 * beta);
+  EXPECT_LT(s.factorizations, exact.factorizations);
+  const std::size_t last = s.history.size() - 1;
+  for (std::size_t k = last - 1; k <= last; ++k) EXPECT_EQ(s.history[k].regularization, 0.0) << "iteration " << k;
+  // Superlinear: the last exact steps cut ‖∇E‖ by more than 100 each; the
+  // projected steps here cut it by 3 to 5.
+  for (std::size_t k = last - 1; k <= last; ++k)
+    EXPECT_LT(s.history[k].gradient_norm, 1e-2 * s.history[k - 1].gradient_norm) << "iteration " << k;
+  EXPECT_NEAR(s.path_energy, exact.path_energy, 1e-10 * exact.path_energy);
+  const std::vector<Vertices> a = energy_.shells(x), b = energy_.shells(y);
+  for (std::size_t k = 1; k + 1 < a.size(); ++k) EXPECT_LE(max_vertex_distance(a[k], b[k]), 1e-6) << "shell " << k;
+}
+
+// shellnewton_hessian is checked like Ipopt's own string options, before
+// anything is solved; both of its values are accepted.
+TEST_F(IpoptInterface, HessianOptionValueIsChecked) {
+  SolverOptions o = options();
+  for (const char* valid : {"projected-then-exact", "exact"}) {
+    o.ipopt_options = {{"shellnewton_hessian", valid}};
+    EXPECT_EQ(o.validate(), "") << valid;
+  }
+  o.ipopt_options = {{"shellnewton_hessian", "projected"}};
+  const std::string why = o.validate();
+  std::printf("%s\n", why.c_str());
+  EXPECT_NE(why.find("'shellnewton_hessian' (expected one of projected-then-exact exact)"), std::string::npos) << why;
+  VectorXd x = start_;
+  EXPECT_THROW(solve(energy_, o, x), InputError);
+  EXPECT_EQ(x, start_);
 }
 
 }  // namespace
