@@ -11,9 +11,9 @@
 //                  [--scenes finger,cactus] [--backends newton,newton-cg,kinsol,kinsol-krylov,ipopt]
 //                  [--max-iter N] [--minutes M]
 //
-// Each run stops (status interrupted) after M minutes of wall time: the
-// direct kinsol variant's indefinite LDLᵀ takes minutes per iteration on
-// these Hessians, and the table should still say where it stood.
+// Each run stops (status interrupted) after M minutes of wall time, so that
+// a backend that stalls (kinsol's direct variant takes about 75 short
+// line-search steps on the finger) still says where it stood.
 // kinsol-krylov is the kinsol backend with the Newton–Krylov linear solver.
 
 #include <cstdio>

@@ -1,8 +1,9 @@
 // The kinsol backend (src/solvers/kinsol.cpp) through solve(), in both
-// variants (direct: KLU; krylov: SPGMR with a CHOLMOD preconditioner): at a
-// stationary point that is not a minimum it reports saddle. (The interface
-// every backend shares and the agreement with newton on the small scenes
-// are tested in backend_interface_test.)
+// variants (direct: CHOLMOD LLᵀ, MUMPS LDLᵀ when indefinite; krylov: SPGMR
+// with a CHOLMOD preconditioner): at a stationary point that is not a
+// minimum it reports saddle, and the direct variant's indefinite systems go
+// to LDLᵀ. (The interface every backend shares and the agreement with newton
+// on the small scenes are tested in backend_interface_test.)
 //
 // Every solve runs on one thread (ctest runs two test processes at once).
 

@@ -52,7 +52,7 @@ struct IterationRecord {
   double gradient_norm = 0.0;
   double step_length = 0.0;  ///< line-search step (or trust-region radius) taken; 0 at the start
   double seconds = 0.0;      ///< wall time since the solve started
-  double regularization = 0.0;  ///< shift τ added to the Hessian (newton), else 0
+  double regularization = 0.0;  ///< shift added to the Hessian (newton: τ; ipopt: β or its inertia correction; kinsol: the Levenberg σ), else 0
   long energy_evaluations = 0;    ///< cumulative, as in the summary, after the iteration
   long gradient_evaluations = 0;  ///< cumulative, as in the summary, after the iteration
 };
