@@ -201,7 +201,10 @@ TEST_F(SolveCliTest, ConvergesAndWritesThePathWithItsReport) {
   EXPECT_EQ(r["hessian_evaluations"], iterations);
   EXPECT_GE(r["gradient_evaluations"].get<int>(), iterations + 1);
   EXPECT_GE(r["energy_evaluations"].get<int>(), r["gradient_evaluations"].get<int>());
-  EXPECT_GE(r["factorizations"].get<int>(), r["linear_solves"].get<int>());
+  // Each Newton system is solved by a new factorisation or by CG on the last one.
+  EXPECT_EQ(r["linear_solves"].get<int>(), iterations);
+  EXPECT_GE(r["factorizations"].get<int>(), 1);
+  EXPECT_GE(r["factorizations"].get<int>() + r["krylov_iterations"].get<int>(), r["linear_solves"].get<int>());
   EXPECT_GE(r["wall_seconds"].get<double>(), r["timings"]["total"].get<double>());
   for (const char* part : {"assembly", "factorization", "line_search", "total"})
     EXPECT_GE(r["timings"][part].get<double>(), 0.0) << part;

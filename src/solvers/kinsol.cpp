@@ -146,11 +146,6 @@ double negligible_shift(const Eigen::SparseMatrix<double>& hessian) {
   return kNegligibleShift * std::max(hessian.diagonal().cwiseAbs().maxCoeff(), 1e-300);
 }
 
-// RMS distance of a shell's vertices from their centroid.
-double rms_radius(const Vertices& shell) {
-  return std::sqrt((shell.rowwise() - shell.colwise().mean()).rowwise().squaredNorm().mean());
-}
-
 class KinsolMinimizer {
  public:
   KinsolMinimizer(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x)

@@ -8,6 +8,10 @@
 
 namespace shellnewton::detail {
 
+double rms_radius(const Vertices& shell) {
+  return std::sqrt((shell.rowwise() - shell.colwise().mean()).rowwise().squaredNorm().mean());
+}
+
 std::string format(double value) {
   char text[32];
   std::snprintf(text, sizeof text, "%.3e", value);

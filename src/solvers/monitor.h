@@ -58,6 +58,11 @@ class SolveMonitor {
   Clock::time_point start_ = Clock::now();
 };
 
+/// RMS distance of a shell's vertices from their centroid: the length that
+/// turns a rotation's angle into a displacement, so that a Hessian's
+/// rotation modes have Rayleigh quotients of order ‖∇E‖ / r.
+double rms_radius(const Vertices& shell);
+
 /// A number in a solver's message: scientific notation, 4 significant digits.
 std::string format(double value);
 

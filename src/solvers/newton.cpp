@@ -26,9 +26,13 @@
 // near-null space of rigid motions of the interior shells (SPEC §2), whose
 // eigenvalues are O(‖∇E‖) of either sign, so the unshifted Hessian is rarely
 // positive definite. H + τI is factorised with the first shift of the
-// sequence τ₀, 4τ₀, 16τ₀, … for which Cholesky succeeds (after Nocedal &
-// Wright, Alg. 3.3; the factor 4 trades a slightly larger shift for fewer
-// failed factorisations). The start τ₀ is 0 unless the previous iteration
+// sequence τ₀, τ₁ = max(4τ₀, ρ), 4τ₁, 16τ₁, … for which Cholesky succeeds
+// (after Nocedal & Wright, Alg. 3.3; the factor 4 trades a slightly larger
+// shift for fewer failed factorisations). ρ = 0.1 ‖∇E‖ / r, r the RMS
+// radius of the start shell, is the scale of the rotations' Rayleigh
+// quotients (H (ω×x) = ω×∇E): starting the ladder at β instead cost the
+// finger without fixed vertices 17 factorisations (12 failed) where this
+// takes 12. The start τ₀ is 0 unless the previous iteration
 // needed a shift τ; then τ₀ = τ · min(1/4, ‖∇E_k‖/‖∇E_{k−1}‖) (0 once below
 // β). The shift follows ‖∇E‖ down and the iteration keeps converging
 // quadratically (as Levenberg–Marquardt with a shift ∝ ‖∇E‖). Rigid motions
@@ -80,17 +84,18 @@ constexpr double kArmijo = 1e-4;
 constexpr int kMaxBacktracks = 60;
 constexpr double kEnergyRoundOff = 1e-14;  // relative change of E below its round-off
 constexpr int kMaxShiftIncreases = 40;
+constexpr double kRotationShift = 0.1;  // × ‖∇E‖ / r: the rotation modes' scale, where a failed ladder resumes
 constexpr double kRetryRatio = 0.25;  // after an indefinite exact Hessian, ‖∇E‖ must fall this much before the next try
 constexpr double kMaxForcing = 0.5;   // CG's relative residual on a reused factorisation, at most
 constexpr int kMaxReuseIterations = 20;  // CG iterations on a reused factorisation before a new one pays
 
 // Factorises H + τI for the first τ of the sequence τ₀ = `shift`,
-// max(4τ₀, β), 4 max(4τ₀, β), … (at most `attempts` of them) for which
-// Cholesky succeeds; `shift` is left at that τ, or at the last one tried.
+// max(4τ₀, floor), 4 max(4τ₀, floor), … (at most `attempts` of them) for
+// which Cholesky succeeds; `shift` is left at that τ, or at the last one tried.
 bool factorize_shifted(SolveMonitor& monitor, SparseCholesky& cholesky, const Eigen::SparseMatrix<double>& hessian,
-                       double& shift, double beta, int attempts) {
+                       double& shift, double floor, int attempts) {
   for (int attempt = 0; attempt < attempts; ++attempt) {
-    if (attempt > 0) shift = std::max(4.0 * shift, beta);
+    if (attempt > 0) shift = std::max(4.0 * shift, floor);
     const bool factorized = monitor.linear_algebra([&] { return cholesky.factorize(hessian, shift); });
     monitor.count_factorization();
     if (factorized) return true;
@@ -143,6 +148,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   double forcing = kMaxForcing;  // CG's relative residual, for the next reused factorisation
   // Without fixed vertices the exact Hessian has the rigid near-null space.
   const bool rigid_modes = monitor.path().fixed_vertices().empty();
+  const double radius = rms_radius(monitor.path().shells(x).front());
   bool exact = false;  // the phase: projected Hessian first
   double retry_below = std::numeric_limits<double>::infinity();  // the exact Hessian is tried when ‖∇E‖ is below
   double shift = 0.0, shift_decrease = 0.25;
@@ -168,6 +174,9 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     double beta = assemble();
     if (iteration == 1) monitor.linear_algebra([&] { cholesky.analyze(hessian); });
     Eigen::VectorXd direction;
+    // Where a shift ladder goes after its first failure: the rotations' scale
+    // when they are free and the Hessian exact, else β.
+    double ladder_floor = exact && rigid_modes ? std::max(beta, kRotationShift * gradient_norm / radius) : beta;
     // The Newton system (H + τI) d = −∇E of the phase's H: by CG on the last
     // factorisation if it still serves, else by a new one.
     const auto solve_system = [&](int attempts) {
@@ -177,7 +186,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
         // With fixed vertices negative curvature of the exact H means it is indefinite.
         if (stop == CgStop::kNegativeCurvature && exact && !rigid_modes) return false;
       }
-      factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, beta, attempts);
+      factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, ladder_floor, attempts);
       if (factor_ready) direction = monitor.linear_algebra([&] { return Eigen::VectorXd(-cholesky.solve(grad)); });
       return factor_ready;
     };
@@ -194,7 +203,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
       }
     }
     if (!exact) {
-      shift = beta;
+      shift = ladder_floor = beta;
       solved = solve_system(kMaxShiftIncreases);
     }
     if (!solved)
