@@ -5,7 +5,7 @@
 // evaluations, linear solves, factorisations, Krylov iterations, wall time,
 // time per iteration, final ‖∇E‖ and path energy, and the time at which the
 // paper's criterion was met; the histories go to the JSON for the chart of
-// ‖∇E‖ against wall time (plot_backends.py).
+// ‖∇E‖ against wall time (plot_convergence.py).
 //
 //   bench_backends [--data DIR] [--out DIR] [--threads N] [--rtol R]
 //                  [--scenes finger,cactus] [--backends newton,newton-cg,kinsol,kinsol-krylov,ipopt]
@@ -60,7 +60,6 @@ nlohmann::json run(const BenchScene& scene, const std::string& label, const std:
   path.set_threads(threads);
   Eigen::VectorXd x = path.linear_interpolation(), grad;
   const double initial_norm = (path.gradient(x, grad), grad.norm());
-  const double paper = paper_gradient_tolerance(path);
   SolverOptions options = options_for(label);
   options.threads = threads;
   options.gradient_tolerance = rtol * initial_norm;
@@ -72,39 +71,10 @@ nlohmann::json run(const BenchScene& scene, const std::string& label, const std:
     return r.seconds < 60.0 * minutes;
   };
   const SolverSummary s = solve(path, options, x);
-
-  double paper_seconds = -1.0;
-  nlohmann::json history = nlohmann::json::array();
-  for (const IterationRecord& r : s.history) {
-    if (paper_seconds < 0 && r.gradient_norm < paper) paper_seconds = r.seconds;
-    history.push_back({{"iteration", r.iteration}, {"gradient_norm", r.gradient_norm},
-                       {"path_energy", r.path_energy}, {"seconds", r.seconds}});
-  }
-  return {{"scene", scene.name},
-          {"backend", label},
-          {"unknowns", x.size()},
-          {"status", to_string(s.status)},
-          {"message", s.message},
-          {"iterations", s.iterations},
-          {"hessian_evaluations", s.hessian_evaluations},
-          {"gradient_evaluations", s.gradient_evaluations},
-          {"energy_evaluations", s.energy_evaluations},
-          {"linear_solves", s.linear_solves},
-          {"factorizations", s.factorizations},
-          {"krylov_iterations", s.krylov_iterations},
-          {"inertia_corrections", s.inertia_corrections},
-          {"wall_seconds", s.timings.total},
-          {"seconds_per_iteration", s.iterations > 0 ? s.timings.total / s.iterations : 0.0},
-          {"assembly_seconds", s.timings.assembly},
-          {"factorization_seconds", s.timings.factorization},
-          {"line_search_seconds", s.timings.line_search},
-          {"initial_gradient_norm", initial_norm},
-          {"tolerance", options.gradient_tolerance},
-          {"final_gradient_norm", s.gradient_norm},
-          {"path_energy", s.path_energy},
-          {"paper_tolerance", paper},
-          {"paper_criterion_seconds", paper_seconds},
-          {"history", history}};
+  nlohmann::json record = bench::solve_record(path, s, x);
+  record["scene"] = scene.name;
+  record["backend"] = label;  // kinsol's variants apart
+  return record;
 }
 
 }  // namespace
@@ -140,7 +110,7 @@ int main(int argc, char** argv) {
                     r["iterations"].get<int>(), r["hessian_evaluations"].get<long>(),
                     r["linear_solves"].get<long>(), r["factorizations"].get<long>(),
                     r["krylov_iterations"].get<long>(), r["wall_seconds"].get<double>(),
-                    r["seconds_per_iteration"].get<double>(), r["final_gradient_norm"].get<double>(),
+                    r["seconds_per_iteration"].get<double>(), r["gradient_norm"].get<double>(),
                     r["path_energy"].get<double>());
         char line[512];
         std::snprintf(line, sizeof line, "%s,%s,%s,%d,%ld,%ld,%ld,%ld,%.4f,%.4f,%.6e,%.15g,%.4f\n", scene_name.c_str(),
@@ -148,7 +118,7 @@ int main(int argc, char** argv) {
                       r["hessian_evaluations"].get<long>(), r["linear_solves"].get<long>(),
                       r["factorizations"].get<long>(), r["krylov_iterations"].get<long>(),
                       r["wall_seconds"].get<double>(), r["seconds_per_iteration"].get<double>(),
-                      r["final_gradient_norm"].get<double>(), r["path_energy"].get<double>(),
+                      r["gradient_norm"].get<double>(), r["path_energy"].get<double>(),
                       r["paper_criterion_seconds"].get<double>());
         csv << line << std::flush;
         const nlohmann::json all = {{"threads", threads}, {"rtol", rtol}, {"minutes", minutes}, {"runs", runs}};

@@ -39,42 +39,14 @@ int main(int argc, char** argv) {
   };
   const SolverSummary s = solve(path, options, x);
 
-  int paper_iteration = -1;
-  double paper_seconds = 0.0;
-  for (const auto& r : s.history)
-    if (r.gradient_norm < paper) {
-      paper_iteration = r.iteration;
-      paper_seconds = r.seconds;
-      break;
-    }
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
-  const double per_iteration = s.iterations > 0 ? s.timings.total / s.iterations : 0.0;
-  nlohmann::json j = {
-      {"scene", "finger, fixed base, K = 8, eta = 1e-4, linear interpolation"},
-      {"threads", threads},
-      {"unknowns", x.size()},
-      {"status", to_string(s.status)},
-      {"message", s.message},
-      {"iterations", s.iterations},
-      {"factorizations", s.factorizations},
-      {"cg_iterations", s.krylov_iterations},
-      {"hessian_evaluations", s.hessian_evaluations},
-      {"energy_evaluations", s.energy_evaluations},
-      {"path_energy", s.path_energy},
-      {"initial_gradient_norm", initial_norm},
-      {"final_gradient_norm", s.gradient_norm},
-      {"tight_tolerance", options.gradient_tolerance},
-      {"paper_tolerance", paper},
-      {"paper_criterion_iteration", paper_iteration},
-      {"paper_criterion_seconds", paper_seconds},
-      {"wall_seconds", s.timings.total},
-      {"seconds_per_iteration", per_iteration},
-      {"assembly_seconds", s.timings.assembly},
-      {"factorization_seconds", s.timings.factorization},
-      {"line_search_seconds", s.timings.line_search},
-      {"peak_memory_mb", usage.ru_maxrss / 1024.0},
-  };
+  nlohmann::json j = bench::solve_record(path, s, x);
+  j["scene"] = "finger, fixed base, K = 8, eta = 1e-4, linear interpolation";
+  j["threads"] = threads;
+  j["peak_memory_mb"] = usage.ru_maxrss / 1024.0;
+  const int paper_iteration = j["paper_criterion_iteration"];
+  const double paper_seconds = j["paper_criterion_seconds"], per_iteration = j["seconds_per_iteration"];
   std::printf("%s after %d iterations (%ld factorisations, %ld CG iterations, %ld Hessians): E = %.15g, |grad| = %.3e (tight %.3e, paper %.3e)\n",
               to_string(s.status).c_str(), s.iterations, s.factorizations, s.krylov_iterations, s.hessian_evaluations, s.path_energy, s.gradient_norm,
               options.gradient_tolerance, paper);

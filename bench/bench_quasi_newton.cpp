@@ -154,7 +154,7 @@ int main(int argc, char** argv) {
     const long iterations = newton["paper_criterion_iteration"];
     const double seconds = newton["paper_criterion_seconds"];
     row("newton", 0, "converged", iterations, -1, -1, seconds / std::max(iterations, 1L), seconds,
-        newton["paper_tolerance"], newton["paper_tolerance"], newton["path_energy"]);
+        newton["paper_gradient_tolerance"], newton["paper_gradient_tolerance"], newton["path_energy"]);
   }
   std::ofstream(out + "/bench_quasi_newton.json") << j.dump(1) << '\n';
   std::printf("wrote %s/bench_quasi_newton.{json,csv} and bench_quasi_newton_history.csv\n", out.c_str());

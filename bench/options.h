@@ -6,8 +6,11 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <shellnewton/mesh.h>
+#include <shellnewton/output.h>
 #include <shellnewton/path_energy.h>
+#include <shellnewton/solver.h>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -64,6 +67,25 @@ inline PathEnergy load_path(const std::string& data, const std::string& start, c
 /// The finger with fixed base, η = 1e-4: the scene of the solver benchmarks.
 inline PathEnergy fixed_base_finger(const std::string& data, int steps = 8) {
   return load_path(data, "finger/finger0.ply", "finger/finger1.ply", "finger/finger_fixed.txt", 1e-4, steps);
+}
+
+/// The record of a benchmark's solve: its report (solve_report: status,
+/// message, evaluation counts, tolerances, timings, history, …), plus the
+/// time per iteration and the iteration and time at which ‖∇E‖ first fell
+/// below the paper's criterion (−1 if it never did).
+inline nlohmann::json solve_record(const PathEnergy& path, const SolverSummary& s, const Eigen::VectorXd& x) {
+  nlohmann::json record = nlohmann::json::parse(solve_report(path, s, x));
+  record["seconds_per_iteration"] = s.iterations > 0 ? s.timings.total / s.iterations : 0.0;
+  record["paper_criterion_iteration"] = -1;
+  record["paper_criterion_seconds"] = -1.0;
+  const double paper = paper_gradient_tolerance(path);
+  for (const IterationRecord& r : s.history)
+    if (r.gradient_norm < paper) {
+      record["paper_criterion_iteration"] = r.iteration;
+      record["paper_criterion_seconds"] = r.seconds;
+      break;
+    }
+  return record;
 }
 
 }  // namespace shellnewton::bench

@@ -23,7 +23,7 @@ for ax, scene in zip(axes[0], scenes):
         h = r["history"]
         ax.semilogy([p["seconds"] for p in h], [p["gradient_norm"] / r["initial_gradient_norm"] for p in h],
                     marker=".", ms=3, lw=1, label=f"{r['backend']} ({r['iterations']} it, {r['status']})")
-        paper = r["paper_tolerance"] / r["initial_gradient_norm"]
+        paper = r["paper_gradient_tolerance"] / r["initial_gradient_norm"]
     ax.axhline(paper, color="k", ls="--", lw=0.8)
     ax.text(ax.get_xlim()[1], paper, "paper's criterion", ha="right", va="bottom", fontsize=7)
     ax.set_title(scene, fontsize=9)

@@ -393,10 +393,8 @@ class PathProblem : public Ipopt::TNLP {
     cache_.valid = true;
     step_hessian_exact_ = exact_;
     step_gradient_norm_ = cache_.gradient.norm();
-    hessian_scale_ = 1e-300;
-    for (Eigen::Index j = 0; j < hessian_.outerSize(); ++j)
-      hessian_scale_ = std::max(hessian_scale_, std::abs(diagonal(hessian_, j)));
-    step_shift_ = exact_ ? 0.0 : 1e-8 * hessian_scale_;
+    hessian_scale_ = std::max(hessian_.diagonal().cwiseAbs().maxCoeff(), 1e-300);
+    step_shift_ = exact_ ? 0.0 : negligible_shift(hessian_);
     for (Eigen::Index j = 0; j < hessian_.outerSize() && step_shift_ > 0; ++j) diagonal(hessian_, j) += step_shift_;
   }
   // The diagonal entry of column j: the last one of an upper CSC column.

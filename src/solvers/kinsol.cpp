@@ -99,7 +99,6 @@ namespace {
 constexpr int kKrylovDimension = 50;  // SPGMR's maxl (no restarts)
 constexpr int kRefreshAfter = 10;     // Krylov iterations of a solve beyond which the preconditioner is refactorised
 constexpr double kRigidShiftFactor = 0.1;  // c in σ = c ‖∇E‖ / r (see above)
-constexpr double kNegligibleShift = 1e-8;  // relative to max |diag H|
 constexpr int kMaxShiftIncreases = 40;
 constexpr double kEnergyRoundOff = 1e-13;  // relative: rises of E below this are round-off
 
@@ -142,9 +141,6 @@ double factorize_positive_definite(SolveMonitor& monitor, SparseCholesky& choles
   });
 }
 
-double negligible_shift(const Eigen::SparseMatrix<double>& hessian) {
-  return kNegligibleShift * std::max(hessian.diagonal().cwiseAbs().maxCoeff(), 1e-300);
-}
 
 class KinsolMinimizer {
  public:

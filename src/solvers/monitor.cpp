@@ -2,11 +2,16 @@
 
 #include <dlfcn.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <shellnewton/errors.h>
 
 namespace shellnewton::detail {
+
+double negligible_shift(const Eigen::SparseMatrix<double>& hessian) {
+  return 1e-8 * std::max(hessian.diagonal().cwiseAbs().maxCoeff(), 1e-300);
+}
 
 double rms_radius(const Vertices& shell) {
   return std::sqrt((shell.rowwise() - shell.colwise().mean()).rowwise().squaredNorm().mean());

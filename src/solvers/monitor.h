@@ -63,6 +63,11 @@ class SolveMonitor {
 /// rotation modes have Rayleigh quotients of order ‖∇E‖ / r.
 double rms_radius(const Vertices& shell);
 
+/// β = 1e-8 · max |diag H|: the smallest shift that counts for a Hessian
+/// (it lifts a semidefinite Hessian's null space off zero, e.g. the shells'
+/// translations in a projected one).
+double negligible_shift(const Eigen::SparseMatrix<double>& hessian);
+
 /// A number in a solver's message: scientific notation, 4 significant digits.
 std::string format(double value);
 

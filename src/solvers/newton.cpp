@@ -158,7 +158,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
       monitor.hessian(x, hessian, grad);
     else
       monitor.projected_hessian(x, hessian, grad);
-    return 1e-8 * std::max(hessian.diagonal().cwiseAbs().maxCoeff(), 1e-300);
+    return negligible_shift(hessian);
   };
   for (int iteration = 1;; ++iteration) {
     if (gradient_norm <= monitor.tolerance())
@@ -176,7 +176,9 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     Eigen::VectorXd direction;
     // Where a shift ladder goes after its first failure: the rotations' scale
     // when they are free and the Hessian exact, else β.
-    double ladder_floor = exact && rigid_modes ? std::max(beta, kRotationShift * gradient_norm / radius) : beta;
+    const auto ladder_floor = [&] {
+      return exact && rigid_modes ? std::max(beta, kRotationShift * gradient_norm / radius) : beta;
+    };
     // The Newton system (H + τI) d = −∇E of the phase's H: by CG on the last
     // factorisation if it still serves, else by a new one.
     const auto solve_system = [&](int attempts) {
@@ -186,7 +188,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
         // With fixed vertices negative curvature of the exact H means it is indefinite.
         if (stop == CgStop::kNegativeCurvature && exact && !rigid_modes) return false;
       }
-      factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, ladder_floor, attempts);
+      factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, ladder_floor(), attempts);
       if (factor_ready) direction = monitor.linear_algebra([&] { return Eigen::VectorXd(-cholesky.solve(grad)); });
       return factor_ready;
     };
@@ -203,7 +205,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
       }
     }
     if (!exact) {
-      shift = ladder_floor = beta;
+      shift = beta;
       solved = solve_system(kMaxShiftIncreases);
     }
     if (!solved)
