@@ -68,6 +68,7 @@ add_library(shellnewton_lib SHARED
   src/solvers/newton.cpp
   src/solvers/ipopt.cpp
   src/solvers/newton_cg.cpp
+  src/solvers/indefiniteness_probe.cpp
   src/solvers/shell_preconditioner.cpp
   src/solvers/steihaug_cg.cpp
   src/solvers/kinsol.cpp

@@ -12,6 +12,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <Eigen/QR>
 #include <cmath>
 #include <cstdio>
 #include <shellnewton/errors.h>
@@ -22,6 +24,8 @@
 #include <vector>
 
 #include "solver_support.h"
+#include "solvers/indefiniteness_probe.h"
+#include "solvers/monitor.h"
 
 namespace shellnewton {
 namespace {
@@ -34,25 +38,11 @@ using test_support::VectorXd;
 // The tight tolerance (solver_support.h) is reached by Ipopt on every scene
 // here: its last steps are quadratic, e.g. 9.9e-6 → 3.5e-9 on the plate.
 
-// The summary agrees with its history and x with the summary's end state;
-// per iteration at most one Hessian and at least one factorisation.
+// The summary agrees with its history and with ipopt's counts
+// (counts_consistent), and x holds its end state.
 ::testing::AssertionResult consistent(const SolverSummary& s, const PathEnergy& e, const VectorXd& x) {
-  std::ostringstream why;
-  if (s.history.size() != static_cast<std::size_t>(s.iterations + 1)) why << " history has " << s.history.size() << " records;";
-  for (std::size_t k = 0; k < s.history.size(); ++k)
-    if (s.history[k].iteration != static_cast<int>(k)) why << " record " << k << " is iteration " << s.history[k].iteration << ";";
-  if (s.hessian_evaluations > s.iterations) why << " " << s.hessian_evaluations << " Hessians;";
-  if (s.factorizations < s.iterations) why << " " << s.factorizations << " factorisations;";
-  if (s.inertia_corrections > s.iterations) why << " " << s.inertia_corrections << " inertia corrections;";
-  if (!s.history.empty() &&
-      (s.path_energy != s.history.back().path_energy || s.gradient_norm != s.history.back().gradient_norm))
-    why << " end state differs from the last record;";
-  if (std::abs(e.energy(x) - s.path_energy) > 1e-13 * std::abs(s.path_energy)) why << " E(x) differs;";
-  if (std::abs(gradient_norm(e, x) - s.gradient_norm) > 1e-12 * s.initial_gradient_norm) why << " |g(x)| differs;";
-  const Timings& t = s.timings;
-  if (!(t.assembly + t.factorization + t.line_search <= t.total * (1 + 1e-9) + 1e-6)) why << " timings do not add up;";
-  if (why.str().empty()) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "after " << s.iterations << " iterations:" << why.str();
+  const ::testing::AssertionResult counts = counts_consistent(s, e.steps() - 1);
+  return counts ? holds_the_end_state(s, e, x) : counts;
 }
 
 // Both backends converge from `start`; E agrees within 1e-8 relative and
@@ -272,10 +262,7 @@ TEST(IpoptIndefinite, IndefiniteStartNeedsInertiaCorrections) {
 class IpoptHessianPhases : public ::testing::Test {
  protected:
   void SetUp() override {
-    scene_.fixed = {0, 10, 60, 110, 120};  // as IpoptIndefinite: no gauge
-    Rng rng(51);
-    start_ = energy_.linear_interpolation() +
-             random_vector(rng, energy_.num_unknowns(), 0.1 * mean_edge_length(scene_.topology, scene_.start));
+    start_ = perturbed_interpolation(energy_, scene_, 0.1, 51);  // as IpoptIndefinite
   }
   SolverSummary solve_with(const std::string& hessian, VectorXd& x) {
     SolverOptions o = tight_options(energy_, start_, Backend::kIpopt);
@@ -284,7 +271,7 @@ class IpoptHessianPhases : public ::testing::Test {
     return solve_and_print("plate K=3, indefinite start, Hessian " + (hessian.empty() ? "default" : hessian), energy_,
                            o, x);
   }
-  Scene scene_ = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  Scene scene_ = pinned_plate();  // no gauge
   PathEnergy energy_ = make_energy(scene_, 3);
   VectorXd start_;
 };
@@ -293,7 +280,9 @@ class IpoptHessianPhases : public ::testing::Test {
 // and no inertia correction is needed, where the exact Hessian needs one
 // (IpoptIndefinite). The last steps are on the exact Hessian (no shift at
 // all) and converge superlinearly; the limit is the exact-Hessian run's,
-// which needs more factorisations.
+// which needs more factorisations. Every indefinite exact Hessian on the
+// way was caught by the probe (it ran, rejected some, and no step needed an
+// inertia correction), so there is one factorisation per iteration.
 TEST_F(IpoptHessianPhases, ProjectedFarFromTheMinimiserExactNearIt) {
   Eigen::SparseMatrix<double> projected;
   energy_.projected_hessian(start_, projected);
@@ -312,6 +301,10 @@ TEST_F(IpoptHessianPhases, ProjectedFarFromTheMinimiserExactNearIt) {
   ASSERT_GE(s.history.size(), 4u);
   EXPECT_NEAR(s.history[1].regularization, beta, 1e-12 * beta);
   EXPECT_LT(s.factorizations, exact.factorizations);
+  EXPECT_GT(s.krylov_iterations, 0);
+  EXPECT_GT(s.hessian_evaluations, s.iterations);
+  EXPECT_EQ(s.inertia_corrections, 0);
+  EXPECT_EQ(s.factorizations, s.iterations);
   const std::size_t last = s.history.size() - 1;
   for (std::size_t k = last - 1; k <= last; ++k) EXPECT_EQ(s.history[k].regularization, 0.0) << "iteration " << k;
   // Superlinear: the last exact steps cut ‖∇E‖ by more than 100 each; the
@@ -340,5 +333,78 @@ TEST_F(IpoptInterface, HessianOptionValueIsChecked) {
   EXPECT_EQ(x, start_);
 }
 
+// ---------------------------------------------------------------------------
+// 7. The indefiniteness probe (solvers/indefiniteness_probe.h), which keeps
+// indefinite exact Hessians away from Ipopt: it finds the negative curvature
+// of an indefinite Hessian, and cannot claim any for a definite one (nor for
+// the rigid modes of free shells, which it projects out).
+
+// Whether the probe calls the exact Hessian of `e` at x indefinite.
+bool probe_says_indefinite(PathEnergy& e, const VectorXd& x) {
+  SolverOptions o;
+  o.backend = Backend::kIpopt;
+  SolverSummary summary;
+  detail::SolveMonitor monitor(e, o, summary);
+  Eigen::SparseMatrix<double> upper;
+  VectorXd gradient;
+  EXPECT_TRUE(std::isfinite(monitor.hessian(x, upper, gradient)));
+  detail::IndefinitenessProbe probe(e.hessian_pattern(), e.steps() - 1, e.fixed_vertices().empty(), 1);
+  const bool indefinite = probe.indefinite(monitor, upper, x, gradient);
+  EXPECT_GT(summary.krylov_iterations, 0);
+  EXPECT_LE(summary.krylov_iterations, detail::IndefinitenessProbe::kMaxIterations);
+  return indefinite;
+}
+
+TEST(IndefinitenessProbe, FindsNegativeCurvatureAndNoneAtAMinimiser) {
+  const Scene scene = pinned_plate();
+  PathEnergy e = make_energy(scene, 3);
+  ASSERT_FALSE(e.fixed_vertices().empty());
+  const VectorXd start = perturbed_interpolation(e, scene, 0.1, 51);
+  ASSERT_LT(smallest_eigenvalue(e, start), 0.0);
+  EXPECT_TRUE(probe_says_indefinite(e, start));
+
+  VectorXd x = start;
+  ASSERT_EQ(solve(e, tight_options(e, start, Backend::kNewton), x).status, Status::kConverged);
+  ASSERT_GT(smallest_eigenvalue(e, x), 0.0);
+  EXPECT_FALSE(probe_says_indefinite(e, x));
+}
+
+// The smallest eigenvalue of the dense Hessian on the complement of the
+// interior shells' rigid motions at x (translations e_c, rotations e_c × p).
+double smallest_eigenvalue_without_rigid_modes(const PathEnergy& e, const VectorXd& x) {
+  const Eigen::Index n = x.size(), points = e.num_free_vertices(), shells = e.steps() - 1;
+  MatrixXd modes = MatrixXd::Zero(n, 6 * shells);
+  for (Eigen::Index k = 0; k < shells; ++k)
+    for (Eigen::Index j = 0; j < points; ++j) {
+      const Eigen::Vector3d p = x.segment<3>(3 * (k * points + j));
+      for (int c = 0; c < 3; ++c) {
+        modes(3 * (k * points + j) + c, 6 * k + c) = 1.0;
+        modes.block<3, 1>(3 * (k * points + j), 6 * k + 3 + c) = Eigen::Vector3d::Unit(c).cross(p);
+      }
+    }
+  const MatrixXd q = Eigen::HouseholderQR<MatrixXd>(modes).householderQ();
+  const MatrixXd complement = q.rightCols(n - 6 * shells);
+  Eigen::SparseMatrix<double> upper;
+  EXPECT_TRUE(std::isfinite(e.hessian(x, upper)));
+  const MatrixXd dense = MatrixXd(Eigen::SparseMatrix<double>(upper.selfadjointView<Eigen::Upper>()));
+  const MatrixXd restricted = complement.transpose() * dense * complement;
+  return Eigen::SelfAdjointEigenSolver<MatrixXd>(restricted, Eigen::EigenvaluesOnly).eigenvalues()[0];
+}
+
+// Near the minimiser of the free sphere pair the Hessian is indefinite only
+// through the rigid modes (their Rayleigh quotients are O(‖∇E‖) of either
+// sign): without their projection the probe calls it indefinite.
+TEST(IndefinitenessProbe, IgnoresTheRigidModesOfFreeShells) {
+  const SmallScene sphere = small_scenes()[2];
+  PathEnergy e = make_energy(sphere.scene, sphere.steps);
+  ASSERT_TRUE(e.fixed_vertices().empty());
+  VectorXd x = e.linear_interpolation();
+  ASSERT_EQ(solve(e, tight_options(e, x, Backend::kNewton), x).status, Status::kConverged);
+  Rng rng(52);
+  const VectorXd near = x + random_vector(rng, x.size(), 1e-3 * mean_edge_length(sphere.scene.topology, sphere.scene.start));
+  ASSERT_LT(smallest_eigenvalue(e, near), 0.0);
+  ASSERT_GT(smallest_eigenvalue_without_rigid_modes(e, near), 0.0);
+  EXPECT_FALSE(probe_says_indefinite(e, near));
+}
 }  // namespace
 }  // namespace shellnewton

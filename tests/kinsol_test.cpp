@@ -17,7 +17,6 @@
 #include <shellnewton/mesh.h>
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -34,43 +33,6 @@ using test_support::MatrixXd;
 using test_support::VectorXd;
 
 constexpr KinsolLinearSolver kVariants[] = {KinsolLinearSolver::kDirect, KinsolLinearSolver::kKrylov};
-
-
-// The summary agrees with its history, and the counts with the algorithm:
-// per iteration one Hessian and one Newton system; the direct variant
-// factorises at least once per system (LLᵀ, then LDLᵀ if indefinite), the
-// krylov one refreshes its preconditioner now and then and iterates.
-::testing::AssertionResult counts_consistent(const SolverSummary& s, KinsolLinearSolver variant) {
-  std::ostringstream why;
-  const long n = s.iterations;
-  int expected = 0;  // records are iterations 0, 1, …, n; steps in (0, 1] after the start
-  for (const IterationRecord& r : s.history) {
-    const bool step_ok = expected == 0 ? r.step_length == 0.0 : r.step_length > 0.0 && r.step_length <= 1.0 + 1e-9;
-    if (r.iteration != expected || !step_ok || !(r.regularization >= 0.0))
-      why << " record " << expected << ": iteration " << r.iteration << ", step " << r.step_length << ", shift "
-          << r.regularization << ";";
-    ++expected;
-  }
-  if (expected != n + 1) why << " " << expected << " records;";
-  // +1: the inertia check at a stationary end point.
-  if (s.hessian_evaluations < n || s.hessian_evaluations > n + 1) why << " " << s.hessian_evaluations << " Hessians;";
-  if (s.linear_solves != n) why << " " << s.linear_solves << " Newton systems;";
-  if (variant == KinsolLinearSolver::kDirect) {
-    if (s.factorizations < n) why << " " << s.factorizations << " factorisations;";
-    if (s.krylov_iterations != 0) why << " " << s.krylov_iterations << " Krylov iterations;";
-  } else {
-    if (n > 0 && s.factorizations < 1) why << " no preconditioner factorisation;";
-    if (s.krylov_iterations < n) why << " " << s.krylov_iterations << " Krylov iterations;";
-  }
-  if (s.gradient_evaluations < n + 1) why << " " << s.gradient_evaluations << " gradients;";
-  if (!s.history.empty() &&
-      (s.path_energy != s.history.back().path_energy || s.gradient_norm != s.history.back().gradient_norm))
-    why << " end state differs from the last record;";
-  const Timings& t = s.timings;
-  if (!(t.assembly + t.factorization + t.line_search <= t.total * (1 + 1e-9) + 1e-6)) why << " timings do not add up;";
-  if (why.str().empty()) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << "after " << n << " iterations:" << why.str();
-}
 
 // ---------------------------------------------------------------------------
 // 1. A saddle
@@ -135,7 +97,7 @@ TEST_P(KinsolSaddle, FlatStationaryPointOfABucklingPlateIsASaddle) {
   ASSERT_EQ(s.status, Status::kSaddle) << s.message;
   EXPECT_LE(s.gradient_norm, s.gradient_tolerance);
   EXPECT_NE(s.message.find("not a minimum"), std::string::npos) << s.message;
-  EXPECT_TRUE(counts_consistent(s, GetParam()));
+  EXPECT_TRUE(counts_consistent(s, e.steps() - 1, GetParam()));
   EXPECT_EQ(max_abs_z(e, x), 0.0) << "the iterates left the plane z = 0";
 
   // The inertia: negative eigenvalues well beyond round-off (there are no

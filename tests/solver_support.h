@@ -220,8 +220,10 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 //   inertia check at a stationary end point); direct factorises at least
 //   once per system (LLᵀ, then LDLᵀ if indefinite), krylov refreshes its
 //   preconditioner now and then and iterates; steps in (0, 1], shifts >= 0;
-// - ipopt: at most one Hessian per iteration (at least one in all), at least
-//   one factorisation per iteration, at most one inertia correction each;
+// - ipopt: at most two Hessians per iteration (an exact one the probe
+//   rejected and the projected one; at least one in all), at least one
+//   factorisation per iteration, at most one inertia correction each, at
+//   most 15 probe CG iterations per Hessian;
 // - dfp, lbfgs: per iteration at least one gradient (at the accepted point)
 //   and two energies, the summary's gradients are the last record's, no
 //   Hessian, no skipped update (the strong Wolfe conditions give yᵀs > 0).
@@ -268,9 +270,10 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       }
       break;
     case Backend::kIpopt:
-      count("Hessians", s.hessian_evaluations, std::min(n, 1L), n);
+      count("Hessians", s.hessian_evaluations, std::min(n, 1L), 2 * n);
       count("factorisations", s.factorizations, n, kAny);
       count("inertia corrections", s.inertia_corrections, 0, n);
+      count("probe CG iterations", s.krylov_iterations, 0, 15 * s.hessian_evaluations);
       break;
     case Backend::kDfp:
     case Backend::kLbfgs:

@@ -19,13 +19,31 @@
 // (the projection converges linearly; on double_square without this the
 // projected steps crawled at 1 % per iteration for 10 iterations). The last
 // steps are exact, so the limit and the quadratic tail are the exact
-// Hessian's; the projection only changes the path to it. An exact step that
-// Ipopt must still correct costs more than in newton (δ = 0, at least one
-// δ > 0, and a short step), so first_hessian_perturbation is set relative
-// to the Hessian's scale, 1e-3 · max |diag H| at the start (Ipopt's 1e-4
-// assumes a scale of 1): the finger's first correction needs δ ≈ 100 and
-// takes 3 factorisations instead of 5. The start's Hessian, assembled for
-// that, is the one Ipopt's first eval_h gets.
+// Hessian's; the projection only changes the path to it.
+//
+// The probe (indefiniteness_probe.h). An exact Hessian that Ipopt must
+// correct costs 2–3 MUMPS factorisations (δ = 0, then δ₀ and larger) for a
+// short step, where newton pays a few CG iterations for the same discovery.
+// So before eval_h hands an exact Hessian to Ipopt, preconditioned CG on
+// H d = −∇E looks for a direction with dᵀHd <= 0; if it meets one, H is
+// indefinite for certain and eval_h gives the projected Hessian instead, as
+// after a corrected exact step. CG that converges or stops at its limit
+// proves nothing, and the exact Hessian goes to Ipopt. On the finger
+// (K = 8) the probe rejected 3 of 7 exact Hessians, within 2–6 CG
+// iterations, and none of the 4 it passed needed a correction: 13
+// iterations, 17 factorisations and 3 inertia corrections became 10, 10 and
+// 0, for probes of 0.3–0.4 s each (7 shell block factorisations and the CG
+// iterations; a MUMPS factorisation of the path Hessian takes ≈ 1.8 s).
+// With the diagonal as preconditioner CG found none of the three. The probe
+// runs when every shell is pinned by its fixed vertices or none is (the two
+// cases its preconditioner handles), and not with shellnewton_hessian=exact.
+// An exact step that Ipopt must still correct costs more than in newton
+// (δ = 0, at least one δ > 0, and a short step), so
+// first_hessian_perturbation is set relative to the Hessian's scale,
+// 1e-3 · max |diag H| at the start (Ipopt's 1e-4 assumes a scale of 1):
+// the finger's first correction without the probe needed δ ≈ 100 and took
+// 3 factorisations instead of 5. The start's Hessian, assembled for that,
+// is the one Ipopt's first eval_h gets.
 //
 // Rigid motions (the gauge). E is invariant under a rigid motion of each
 // interior shell that keeps its fixed vertices in place. Those motions form
@@ -78,7 +96,11 @@
 // Counts: Ipopt's iterations are the summary's; an iteration whose Hessian
 // Ipopt regularised (regularization_size > 0) is an inertia correction; the
 // numeric MUMPS factorisations are counted from Ipopt's linear-algebra log
-// (a journal of our own); linear solves are not reported by Ipopt and stay 0.
+// (a journal of our own); linear solves are not reported by Ipopt and stay 0;
+// hessian_evaluations include the exact Hessians the probe rejected (at most
+// two Hessians an iteration); krylov_iterations are the probe's CG iterations
+// (its shell block factorisations are not counted: factorizations are the
+// KKT matrix's).
 
 #include <coin/IpIpoptApplication.hpp>
 #include <coin/IpIpoptCalculatedQuantities.hpp>
@@ -94,11 +116,13 @@
 #include <cstdio>
 #include <exception>
 #include <limits>
+#include <optional>
 #include <shellnewton/errors.h>
 #include <string>
 #include <vector>
 
 #include "solvers/monitor.h"
+#include "solvers/indefiniteness_probe.h"
 
 namespace shellnewton::detail {
 namespace {
@@ -215,7 +239,13 @@ class PathProblem : public Ipopt::TNLP {
   // `projected_first`: start on the projected Hessian (else the exact one throughout).
   PathProblem(SolveMonitor& monitor, const Eigen::VectorXd& start, Gauge gauge, bool projected_first)
       : monitor_(monitor), start_(start), gauge_(std::move(gauge)), iterate_(start),
-        projected_first_(projected_first), exact_(!projected_first) {}
+        projected_first_(projected_first), exact_(!projected_first) {
+    // The probe's preconditioner knows shells that are pinned or free, not partly pinned ones.
+    const PathEnergy& path = monitor.path();
+    const bool free = path.fixed_vertices().empty();
+    if (projected_first && path.steps() > 1 && gauge_.rows == (free ? 6 * (path.steps() - 1) : 0))
+      probe_.emplace(path.hessian_pattern(), path.steps() - 1, free, path.threads());
+  }
 
   // The last iterate recorded (the start until the first record) and why the callback stopped Ipopt.
   const Eigen::VectorXd& iterate() const { return iterate_; }
@@ -344,6 +374,10 @@ class PathProblem : public Ipopt::TNLP {
   // exact step that needed an inertia correction.
   void choose_hessian(double step, double regularization) {
     if (!projected_first_) return;
+    // In Newton's basin (an uncorrected exact step cut ‖∇E‖ by kRetryRatio
+    // or more) the next exact Hessian is not probed.
+    probe_next_ = !(step_hessian_exact_ && regularization == 0 &&
+                    recorded_gradient_norm_ <= kRetryRatio * step_gradient_norm_);
     if (step_hessian_exact_ && regularization > 0) {
       exact_ = false;
       retry_below_ = kRetryRatio * step_gradient_norm_;
@@ -388,8 +422,14 @@ class PathProblem : public Ipopt::TNLP {
   // needs, as in newton.
   void assemble_hessian(const Eigen::VectorXd& x) {
     cache_.x = x;
-    cache_.energy = exact_ ? monitor_.hessian(cache_.x, hessian_, cache_.gradient)
-                           : monitor_.projected_hessian(cache_.x, hessian_, cache_.gradient);
+    if (exact_) {
+      cache_.energy = monitor_.hessian(cache_.x, hessian_, cache_.gradient);
+      if (probe_ && probe_next_ && std::isfinite(cache_.energy) && probe_->indefinite(monitor_, hessian_, x, cache_.gradient)) {
+        exact_ = false;  // as after an exact step that needed a correction
+        retry_below_ = kRetryRatio * cache_.gradient.norm();
+      }
+    }
+    if (!exact_) cache_.energy = monitor_.projected_hessian(cache_.x, hessian_, cache_.gradient);
     cache_.valid = true;
     step_hessian_exact_ = exact_;
     step_gradient_norm_ = cache_.gradient.norm();
@@ -461,6 +501,8 @@ class PathProblem : public Ipopt::TNLP {
   Evaluation cache_;
   Eigen::SparseMatrix<double> hessian_;
   Ipopt::TNLPAdapter* adapter_ = nullptr;
+  std::optional<IndefinitenessProbe> probe_;  // for the exact Hessians of projected-then-exact
+  bool probe_next_ = true;                     // whether the next exact Hessian is probed
   const bool projected_first_;
   bool exact_;                      // the phase: which Hessian eval_h gives next
   bool step_hessian_exact_ = true;  // the Hessian of the step in progress: exact or projected,

@@ -159,6 +159,7 @@ class KinsolMinimizer {
   static int residual(N_Vector u, N_Vector f, void* self);
   static int jacobian(N_Vector u, N_Vector, SUNMatrix, void* self, N_Vector, N_Vector);
   static int preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vector, void* self);
+  int setup_preconditioner(const Eigen::VectorXd& u);
   static int preconditioner_solve(N_Vector, N_Vector, N_Vector, N_Vector, N_Vector v, void* self);
   static int hessian_times(N_Vector v, N_Vector Hv, N_Vector, booleantype*, void* self);
   static void error_handler(int, const char*, const char*, char* message, void* self);
@@ -279,26 +280,32 @@ void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eige
 int KinsolMinimizer::jacobian(N_Vector u, N_Vector, SUNMatrix, void* self, N_Vector, N_Vector) {
   auto& m = *static_cast<KinsolMinimizer*>(self);
   // J is a placeholder: our linear solver factorises the Hessian itself.
-  return m.start_iteration(view(u)) ? 0 : -1;
+  return m.guarded([&] { return m.start_iteration(view(u)) ? 0 : -1; });
 }
 
 int KinsolMinimizer::preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vector, void* self) {
   auto& m = *static_cast<KinsolMinimizer*>(self);
-  if (!m.start_iteration(view(u))) return -1;
-  if (m.preconditioner_ready_ && m.last_krylov_iterations_ <= kRefreshAfter) return 0;
-  if (!m.preconditioner_analysed_) m.monitor_.linear_algebra([&] { m.preconditioner_.analyze(m.hessian_); });
-  m.preconditioner_analysed_ = true;
+  return m.guarded([&] { return m.setup_preconditioner(view(u)); });
+}
+
+// Assembles H at u (a new iterate) and refreshes the preconditioner's
+// factorisation when CG needed more than kRefreshAfter iterations with it.
+int KinsolMinimizer::setup_preconditioner(const Eigen::VectorXd& u) {
+  if (!start_iteration(u)) return -1;
+  if (preconditioner_ready_ && last_krylov_iterations_ <= kRefreshAfter) return 0;
+  if (!preconditioner_analysed_) monitor_.linear_algebra([&] { preconditioner_.analyze(hessian_); });
+  preconditioner_analysed_ = true;
   // The ladder starts from σ at every refresh (~4 factorisations a refresh
   // on the finger: 211 for 56 iterations). Starting it a quarter below the
   // last shift that worked, as newton does, stalled the end on the finger
   // (|grad E| ~3e-4 with steps ~0.01 for 50 iterations): the preconditioner
   // stays shifted where H is already positive definite.
-  const double floor = negligible_shift(m.hessian_);
-  const double shift = factorize_positive_definite(m.monitor_, m.preconditioner_, m.hessian_, m.shift_, floor);
-  m.preconditioner_ready_ = shift >= 0;
-  if (!m.preconditioner_ready_) {
-    m.stop_ = Stop::kError;
-    m.error_ = "the preconditioner H + tau I could not be made positive definite";
+  const double floor = negligible_shift(hessian_);
+  const double shift = factorize_positive_definite(monitor_, preconditioner_, hessian_, shift_, floor);
+  preconditioner_ready_ = shift >= 0;
+  if (!preconditioner_ready_) {
+    stop_ = Stop::kError;
+    error_ = "the preconditioner H + tau I could not be made positive definite";
     return -1;
   }
   return 0;
@@ -306,8 +313,10 @@ int KinsolMinimizer::preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vect
 
 int KinsolMinimizer::preconditioner_solve(N_Vector, N_Vector, N_Vector, N_Vector, N_Vector v, void* self) {
   auto& m = *static_cast<KinsolMinimizer*>(self);
-  view(v) = m.preconditioner_.solve(view(v));
-  return 0;
+  return m.guarded([&] {
+    view(v) = m.preconditioner_.solve(view(v));
+    return 0;
+  });
 }
 
 int KinsolMinimizer::hessian_times(N_Vector v, N_Vector Hv, N_Vector, booleantype*, void* self) {

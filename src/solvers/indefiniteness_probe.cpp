@@ -1,0 +1,31 @@
+#include "solvers/indefiniteness_probe.h"
+
+#include <limits>
+
+#include "solvers/steihaug_cg.h"
+
+namespace shellnewton::detail {
+
+IndefinitenessProbe::IndefinitenessProbe(const Eigen::SparseMatrix<double>& upper_pattern, int shells,
+                                         bool rigid_modes, int threads)
+    : product_(upper_pattern),
+      preconditioner_(PreconditionerKind::kTimeCoupled, upper_pattern, shells, rigid_modes),
+      threads_(threads) {}
+
+bool IndefinitenessProbe::indefinite(SolveMonitor& monitor, const Eigen::SparseMatrix<double>& upper,
+                                     const Eigen::VectorXd& x, const Eigen::VectorXd& gradient) {
+  long block_factorizations = 0;
+  bool blocks_definite = true;
+  const TrustRegionStep cg = monitor.linear_algebra([&] {
+    product_.set_values(upper);
+    blocks_definite = preconditioner_.update(upper, x, threads_, block_factorizations);
+    if (!blocks_definite) return TrustRegionStep{};
+    return steihaug_cg([&](const Eigen::VectorXd& in, Eigen::VectorXd& out) { product_.apply(in, out, threads_); },
+                       [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) { preconditioner_.apply(in, out, threads_); },
+                       gradient, std::numeric_limits<double>::infinity(), kTolerance, kMaxIterations);
+  });
+  monitor.summary().krylov_iterations += cg.iterations;
+  return !blocks_definite || cg.stop == CgStop::kNegativeCurvature;
+}
+
+}  // namespace shellnewton::detail
