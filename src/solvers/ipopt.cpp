@@ -76,10 +76,15 @@
 // reports line_search_failed at the last regular iterate.
 //
 // Options. Ours (set first, any can be overridden through
-// SolverOptions::ipopt_options): MUMPS with PORD, Ipopt's exact-Hessian
-// mode (eval_h: the phase's Hessian, above), the scaled first perturbation
-// (above), a constant constraint Jacobian, multipliers started at 0 (their
-// value at the solution; saves a least-squares solve), no output. mu_strategy and the
+// SolverOptions::ipopt_options): MUMPS with PORD; no iterative refinement
+// unless the residual of a solve exceeds Ipopt's residual_ratio_max (MUMPS'
+// solves are backward stable, 2e-16 to 5e-15 on the finger Hessian in bench_ldlt;
+// Ipopt's default of one refinement step per solve cost 0.7 s on the
+// finger: median 19.8 against 19.1 s in three alternating runs, the same
+// ‖∇E‖ history to 1e-9); Ipopt's exact-Hessian mode (eval_h: the phase's
+// Hessian, above); the scaled first perturbation (above); a constant
+// constraint Jacobian; multipliers started at 0 (their value at the
+// solution; saves a least-squares solve); no output. mu_strategy and the
 // other barrier options do not matter: there are no bounds or inequalities.
 // MUMPS ordering: PORD (mumps_pivot_order 4). Its flop count (RINFOG(3),
 // the projected Hessian at the start, K = 8) is the lowest MUMPS has here:
@@ -581,6 +586,7 @@ void set_options(Ipopt::IpoptApplication& app, const SolverOptions& options) {
       {"jac_c_constant", "yes"},       // the gauge is linear
       {"constr_mult_init_max", "0"},  // λ = 0 at the start, as at the solution: no least-squares solve
       {"mumps_pivot_order", "4"},     // PORD: the fewest flops (see the top)
+      {"min_refinement_steps", "0"},  // refine only when the residual asks for it (see the top)
       // Stopping is ours (the callback): Ipopt's own tests are out of reach.
       {"tol", "1e-30"},
       {"acceptable_iter", "0"},
