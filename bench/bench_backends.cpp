@@ -4,8 +4,10 @@
 // tolerance ‖∇E‖ <= rtol · ‖∇E₀‖. Per run: status, iterations, Hessian
 // evaluations, linear solves, factorisations, Krylov iterations, wall time,
 // time per iteration, final ‖∇E‖ and path energy, and the time at which the
-// paper's criterion was met; the histories go to the JSON for the chart of
-// ‖∇E‖ against wall time (plot_convergence.py).
+// paper's criterion was met; per scene with a newton run, each run's wall
+// time over newton's (wall_ratio_to_newton; printed against the issue's
+// targets on the finger: ipopt <= 2, newton-cg <= 3). The histories go to
+// the JSON for the chart of ‖∇E‖ against wall time (plot_convergence.py).
 //
 //   bench_backends [--data DIR] [--out DIR] [--threads N] [--rtol R]
 //                  [--scenes finger,cactus] [--backends newton,newton-cg,kinsol,kinsol-krylov,ipopt]
@@ -77,6 +79,34 @@ nlohmann::json run(const BenchScene& scene, const std::string& label, const std:
   return record;
 }
 
+void write_json(const std::string& out, int threads, double rtol, double minutes, const nlohmann::json& runs) {
+  const nlohmann::json all = {{"threads", threads}, {"rtol", rtol}, {"minutes", minutes}, {"runs", runs}};
+  std::ofstream(out + "/bench_backends.json") << all.dump(1) << '\n';
+}
+
+// The targets on the finger, as multiples of newton's wall time.
+double target_ratio(const std::string& scene, const std::string& backend) {
+  if (scene != "finger") return 0.0;
+  return backend == "ipopt" ? 2.0 : backend == "newton-cg" ? 3.0 : 0.0;
+}
+
+// wall_ratio_to_newton for the scene's runs (from first_run on), when newton is among them; printed with the targets.
+void add_ratios_to_newton(const BenchScene& scene, nlohmann::json& runs, std::size_t first_run) {
+  double newton = 0.0;
+  for (std::size_t k = first_run; k < runs.size(); ++k)
+    if (runs[k]["backend"] == "newton") newton = runs[k]["wall_seconds"].get<double>();
+  if (newton <= 0.0) return;
+  std::printf("%s, wall time against newton's %.2f s:", scene.name.c_str(), newton);
+  for (std::size_t k = first_run; k < runs.size(); ++k) {
+    const std::string label = runs[k]["backend"].get<std::string>();
+    const double ratio = runs[k]["wall_seconds"].get<double>() / newton, target = target_ratio(scene.name, label);
+    runs[k]["wall_ratio_to_newton"] = ratio;
+    std::printf("  %s %.2f", label.c_str(), ratio);
+    if (target > 0) std::printf(" (target <= %.0f: %s)", target, ratio <= target ? "met" : "missed");
+  }
+  std::printf("\n");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -101,6 +131,7 @@ int main(int argc, char** argv) {
       for (const BenchScene& s : kScenes)
         if (s.name == scene_name) scene = &s;
       if (!scene) throw InputError("unknown scene '" + scene_name + "' (known: finger, cactus)");
+      const std::size_t first_run = runs.size();
       for (const std::string& backend : bench::split(given["backends"])) {
         const nlohmann::json r = run(*scene, backend, given["data"], threads, rtol, max_iterations, minutes);
         runs.push_back(r);
@@ -121,9 +152,10 @@ int main(int argc, char** argv) {
                       r["gradient_norm"].get<double>(), r["path_energy"].get<double>(),
                       r["paper_criterion_seconds"].get<double>());
         csv << line << std::flush;
-        const nlohmann::json all = {{"threads", threads}, {"rtol", rtol}, {"minutes", minutes}, {"runs", runs}};
-        std::ofstream(given["out"] + "/bench_backends.json") << all.dump(1) << '\n';
+        write_json(given["out"], threads, rtol, minutes, runs);
       }
+      add_ratios_to_newton(*scene, runs, first_run);
+      write_json(given["out"], threads, rtol, minutes, runs);
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_backends: %s\n", e.what());

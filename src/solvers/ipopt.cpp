@@ -33,7 +33,7 @@
 // iterations, and none of the 4 it passed needed a correction: 13
 // iterations, 17 factorisations and 3 inertia corrections became 10, 10 and
 // 0, for probes of 0.3–0.4 s each (7 shell block factorisations and the CG
-// iterations; a MUMPS factorisation of the path Hessian takes ≈ 1.8 s).
+// iterations; a MUMPS factorisation of the path Hessian takes 1.4–2 s).
 // With the diagonal as preconditioner CG found none of the three. The probe
 // runs when every shell is pinned by its fixed vertices or none is (the two
 // cases its preconditioner handles), and not with shellnewton_hessian=exact.
