@@ -20,6 +20,7 @@
 #include <shellnewton/errors.h>
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -123,6 +124,33 @@ TEST_P(BackendInterface, LimitAndCallbackStopWithTheIterate) {
     EXPECT_EQ(s.path_energy, limited_energy[static_cast<std::size_t>(stop_at)]);
     if (stop_at == 0) {
       EXPECT_EQ(s.hessian_evaluations, 0);
+    }
+  }
+}
+
+// An exception thrown by the progress callback reaches the caller of
+// solve(), as it left the callback, whatever solver library runs in between
+// (Ipopt and KINSOL call it from their C++ and C frames), at the start and
+// after an iteration.
+TEST_P(BackendInterface, ProgressCallbackExceptionsReachTheCaller) {
+  struct CallbackError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+  };
+  for (int throw_at : {0, 2}) {
+    SCOPED_TRACE("throw at " + std::to_string(throw_at));
+    SolverOptions o = options();
+    o.progress = [throw_at](const IterationRecord& r) {
+      if (r.iteration == throw_at) throw CallbackError("stop at " + std::to_string(throw_at));
+      return true;
+    };
+    VectorXd x = start_;
+    try {
+      solve(energy_, o, x);
+      ADD_FAILURE() << "no exception";
+    } catch (const CallbackError& e) {
+      EXPECT_EQ(std::string(e.what()), "stop at " + std::to_string(throw_at));
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << "another exception: " << e.what();
     }
   }
 }

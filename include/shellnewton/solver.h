@@ -80,7 +80,8 @@ struct SolverOptions {
   double wolfe_c1 = 1e-4;
   double wolfe_c2 = 0.9;
   /// Called after every iteration (and at the start); returning false stops
-  /// the solve with status kInterrupted.
+  /// the solve with status kInterrupted. An exception it throws ends the
+  /// solve and reaches the caller of solve(), with every backend.
   std::function<bool(const IterationRecord&)> progress;
 
   /// Empty when valid, else the first invalid option in one line.
@@ -124,8 +125,10 @@ double paper_gradient_tolerance(const PathEnergy& energy);
 
 /// Minimises E over the unknowns `x`, starting from `x` (options.threads, when
 /// set, becomes the energy's thread count). Throws InputError
-/// for invalid options or a start with E = +∞; every other outcome is a
-/// status in the summary (see Status for what `x` then holds).
+/// for invalid options or a start with E = +∞, InternalError when a
+/// factorisation library fails, and passes on the progress callback's
+/// exceptions; every other outcome is a status in the summary (see Status
+/// for what `x` then holds).
 SolverSummary solve(PathEnergy& energy, const SolverOptions& options, Eigen::VectorXd& x);
 
 }  // namespace shellnewton

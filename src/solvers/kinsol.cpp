@@ -179,9 +179,10 @@ class KinsolMinimizer {
   static int free_solver(SUNLinearSolver s);
   LinearSolver make_linear_solver(SUNContext context);
   int factorize_jacobian();
-  // Runs a linear-algebra callback body; an exception (a failed
-  // factorisation or solve) must not cross KINSOL's C frames: it stops the
-  // solve with its message instead.
+  // Runs a callback body; an exception (from a factorisation, a solve, an
+  // assembly or the progress callback) must not cross KINSOL's C frames: it
+  // stops KINSOL and is rethrown to the caller once KINSol has returned, as
+  // the other backends let it propagate.
   template <class F>
   int guarded(F&& work);
 
@@ -209,6 +210,7 @@ class KinsolMinimizer {
   long setups_ = 0;
   Stop stop_ = Stop::kNone;
   std::string error_;  // the reason of Stop::kError, or KINSOL's last message
+  std::exception_ptr exception_;  // the first one a callback caught (see guarded)
 
   // The last residual evaluation (KINSOL evaluates trial points only).
   Eigen::VectorXd evaluated_x_, evaluated_grad_;
@@ -239,12 +241,14 @@ class KinsolMinimizer {
 
 int KinsolMinimizer::residual(N_Vector u, N_Vector f, void* self) {
   auto& m = *static_cast<KinsolMinimizer*>(self);
-  m.evaluated_x_ = view(u);
-  m.evaluated_energy_ = m.monitor_.gradient(m.evaluated_x_, m.evaluated_grad_);
-  m.collapsed_ = !std::isfinite(m.evaluated_energy_);
-  if (m.collapsed_) return 1;  // recoverable: KINSOL shortens the step
-  view(f) = m.evaluated_grad_;
-  return 0;
+  return m.guarded([&] {
+    m.evaluated_x_ = view(u);
+    m.evaluated_energy_ = m.monitor_.gradient(m.evaluated_x_, m.evaluated_grad_);
+    m.collapsed_ = !std::isfinite(m.evaluated_energy_);
+    if (m.collapsed_) return 1;  // recoverable: KINSOL shortens the step
+    view(f) = m.evaluated_grad_;
+    return 0;
+  });
 }
 
 // Where KINSOL starts a nonlinear iteration at u: assemble the Hessian,
@@ -348,9 +352,9 @@ template <class F>
 int KinsolMinimizer::guarded(F&& work) {
   try {
     return work();
-  } catch (const std::exception& e) {
+  } catch (...) {
+    if (!exception_) exception_ = std::current_exception();
     stop_ = Stop::kError;
-    error_ = e.what();
     return SUNLS_PACKAGE_FAIL_UNREC;
   }
 }
@@ -502,6 +506,7 @@ void KinsolMinimizer::run() {
   }
 
   const int flag = KINSol(mem, u.get(), KIN_LINESEARCH, scale.get(), scale.get());
+  if (exception_) std::rethrow_exception(exception_);
   finish_at_the_end(flag);
 }
 
