@@ -401,7 +401,8 @@ TEST(IndefinitenessProbe, IgnoresTheRigidModesOfFreeShells) {
   VectorXd x = e.linear_interpolation();
   ASSERT_EQ(solve(e, tight_options(e, x, Backend::kNewton), x).status, Status::kConverged);
   Rng rng(52);
-  const VectorXd near = x + random_vector(rng, x.size(), 1e-3 * mean_edge_length(sphere.scene.topology, sphere.scene.start));
+  const double edge = mean_edge_length(sphere.scene.topology, sphere.scene.start);
+  const VectorXd near = x + random_vector(rng, x.size(), 1e-3 * edge);
   ASSERT_LT(smallest_eigenvalue(e, near), 0.0);
   ASSERT_GT(smallest_eigenvalue_without_rigid_modes(e, near), 0.0);
   EXPECT_FALSE(probe_says_indefinite(e, near));

@@ -20,9 +20,14 @@ bool IndefinitenessProbe::indefinite(SolveMonitor& monitor, const Eigen::SparseM
     product_.set_values(upper);
     blocks_definite = preconditioner_.update(upper, x, threads_, block_factorizations);
     if (!blocks_definite) return TrustRegionStep{};
-    return steihaug_cg([&](const Eigen::VectorXd& in, Eigen::VectorXd& out) { product_.apply(in, out, threads_); },
-                       [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) { preconditioner_.apply(in, out, threads_); },
-                       gradient, std::numeric_limits<double>::infinity(), kTolerance, kMaxIterations);
+    const LinearMap multiply = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
+      product_.apply(in, out, threads_);
+    };
+    const LinearMap precondition = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
+      preconditioner_.apply(in, out, threads_);
+    };
+    return steihaug_cg(multiply, precondition, gradient, std::numeric_limits<double>::infinity(), kTolerance,
+                       kMaxIterations);
   });
   monitor.summary().krylov_iterations += cg.iterations;
   return !blocks_definite || cg.stop == CgStop::kNegativeCurvature;

@@ -128,8 +128,8 @@
 #include <string>
 #include <vector>
 
-#include "solvers/monitor.h"
 #include "solvers/indefiniteness_probe.h"
+#include "solvers/monitor.h"
 
 namespace shellnewton::detail {
 namespace {
@@ -431,7 +431,8 @@ class PathProblem : public Ipopt::TNLP {
     cache_.x = x;
     if (exact_) {
       cache_.energy = monitor_.hessian(cache_.x, hessian_, cache_.gradient);
-      if (probe_ && probe_next_ && std::isfinite(cache_.energy) && probe_->indefinite(monitor_, hessian_, x, cache_.gradient)) {
+      const bool probed = probe_ && probe_next_ && std::isfinite(cache_.energy);
+      if (probed && probe_->indefinite(monitor_, hessian_, x, cache_.gradient)) {
         exact_ = false;  // as after an exact step that needed a correction
         retry_below_ = kRetryRatio * cache_.gradient.norm();
       }
