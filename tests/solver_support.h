@@ -273,6 +273,7 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       count("Hessians", s.hessian_evaluations, std::min(n, 1L), 2 * n);
       count("factorisations", s.factorizations, n, kAny);
       count("inertia corrections", s.inertia_corrections, 0, n);
+      // 15: IndefinitenessProbe::kMaxIterations
       count("probe CG iterations", s.krylov_iterations, 0, 15 * s.hessian_evaluations);
       break;
     case Backend::kDfp:
