@@ -34,7 +34,7 @@
 // rejected 3 of the 6 exact Hessians it saw, within 2–6 CG iterations, and
 // none of the 3 it passed (nor the one in the basin) needed a correction:
 // 13 iterations, 17 factorisations and 3 inertia corrections became 10, 10
-// and 0, for probes of 0.2–0.4 s each (7 shell block factorisations and the
+// and 0, for probes of 0.26–0.42 s each (7 shell block factorisations and the
 // CG iterations; a MUMPS factorisation of the path Hessian takes 1.4–2 s).
 // With the diagonal as preconditioner CG found none of the three. The probe
 // runs when every shell is pinned by its fixed vertices or none is (the two
@@ -126,6 +126,7 @@
 #include <optional>
 #include <shellnewton/errors.h>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "solvers/indefiniteness_probe.h"
@@ -263,9 +264,7 @@ class PathProblem : public Ipopt::TNLP {
   double linear_algebra_seconds() const { return linear_algebra_seconds_; }
   // E at the start (∇E too, kept for Ipopt's first gradient).
   double start_energy() { return evaluate(start_).energy; }
-  void rethrow_if_failed() const {
-    if (error_) std::rethrow_exception(error_);
-  }
+  void rethrow_if_failed() const { trap_.rethrow(); }
 
   bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& style) override {
     n = static_cast<Index>(start_.size());
@@ -491,15 +490,10 @@ class PathProblem : public Ipopt::TNLP {
     linear_algebra_seconds_ = timing.PDSystemSolverTotal().TotalWallclockTime();
   }
 
-  // Ipopt swallows exceptions thrown through it: keep the first one for the caller.
+  // Ipopt swallows exceptions thrown through it: the trap keeps the first one for the caller.
   template <class F>
   bool guarded(F&& work) {
-    try {
-      return work();
-    } catch (...) {
-      if (!error_) error_ = std::current_exception();
-      return false;
-    }
+    return trap_.run(std::forward<F>(work), false);
   }
 
   SolveMonitor& monitor_;
@@ -523,7 +517,7 @@ class PathProblem : public Ipopt::TNLP {
   double recorded_energy_ = 0.0, recorded_gradient_norm_ = 0.0;
   Stop stop_ = Stop::kNone;
   double linear_algebra_seconds_ = 0.0;
-  std::exception_ptr error_;
+  ExceptionTrap trap_;
 };
 
 // ---------------------------------------------------------------------------

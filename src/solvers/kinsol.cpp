@@ -88,6 +88,7 @@
 #include <memory>
 #include <shellnewton/errors.h>
 #include <string>
+#include <utility>
 
 #include "linalg/sparse_cholesky.h"
 #include "linalg/sparse_ldlt.h"
@@ -210,7 +211,7 @@ class KinsolMinimizer {
   long setups_ = 0;
   Stop stop_ = Stop::kNone;
   std::string error_;  // the reason of Stop::kError, or KINSOL's last message
-  std::exception_ptr exception_;  // the first one a callback caught (see guarded)
+  ExceptionTrap trap_;  // the first exception a callback threw (see guarded)
 
   // The last residual evaluation (KINSOL evaluates trial points only).
   Eigen::VectorXd evaluated_x_, evaluated_grad_;
@@ -350,13 +351,7 @@ int KinsolMinimizer::inner_initialize(SUNLinearSolver s) {
 
 template <class F>
 int KinsolMinimizer::guarded(F&& work) {
-  try {
-    return work();
-  } catch (...) {
-    if (!exception_) exception_ = std::current_exception();
-    stop_ = Stop::kError;
-    return SUNLS_PACKAGE_FAIL_UNREC;
-  }
+  return trap_.run(std::forward<F>(work), SUNLS_PACKAGE_FAIL_UNREC);
 }
 
 // J = H + σI by CHOLMOD's LLᵀ if positive definite, else by MUMPS' LDLᵀ.
@@ -506,7 +501,7 @@ void KinsolMinimizer::run() {
   }
 
   const int flag = KINSol(mem, u.get(), KIN_LINESEARCH, scale.get(), scale.get());
-  if (exception_) std::rethrow_exception(exception_);
+  trap_.rethrow();
   finish_at_the_end(flag);
 }
 

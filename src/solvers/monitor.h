@@ -3,6 +3,7 @@
 // iteration history, the progress callback, and the summary at the end.
 
 #include <chrono>
+#include <exception>
 #include <string>
 #include <shellnewton/solver.h>
 
@@ -70,6 +71,29 @@ double negligible_shift(const Eigen::SparseMatrix<double>& hessian);
 
 /// A number in a solver's message: scientific notation, 4 significant digits.
 std::string format(double value);
+
+/// Keeps exceptions out of a solver library that calls our callbacks (Ipopt
+/// swallows them, KINSOL's C frames must not see them): run() returns
+/// `on_exception` instead and keeps the first exception, which rethrow()
+/// passes to the caller once the library has returned.
+class ExceptionTrap {
+ public:
+  template <class F, class R>
+  R run(F&& work, R on_exception) {
+    try {
+      return work();
+    } catch (...) {
+      if (!caught_) caught_ = std::current_exception();
+      return on_exception;
+    }
+  }
+  void rethrow() const {
+    if (caught_) std::rethrow_exception(caught_);
+  }
+
+ private:
+  std::exception_ptr caught_;
+};
 
 /// CHOLMOD and MUMPS run in OpenBLAS, whose thread pool does not follow
 /// OpenMP: gives it `threads` threads (0: leaves it alone).
