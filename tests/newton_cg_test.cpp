@@ -334,11 +334,12 @@ TEST(NewtonCgRoundOffFloor, ReportsFailureAtTheFloor) {
   EXPECT_NE(s.message.find("round-off"), std::string::npos) << s.message;
   EXPECT_LE(s.gradient_norm, 1e-12);
   EXPECT_TRUE(decreases_monotonically(s));
-  // The last trial was rejected (its record repeats the one before), well before the iteration limit.
+  // Well before the iteration limit, and the rejected trial left x at the last recorded iterate.
   EXPECT_LT(s.iterations, 100);
-  ASSERT_GE(s.history.size(), 2u);
-  EXPECT_EQ(s.history.back().path_energy, s.history[s.history.size() - 2].path_energy);
-  EXPECT_EQ(s.history.back().gradient_norm, s.history[s.history.size() - 2].gradient_norm);
+  ASSERT_FALSE(s.history.empty());
+  EXPECT_EQ(s.path_energy, s.history.back().path_energy);
+  EXPECT_EQ(s.gradient_norm, s.history.back().gradient_norm);
+  EXPECT_EQ(e.energy(x), s.path_energy);
 }
 
 }  // namespace

@@ -39,17 +39,49 @@ struct SparseCholesky::Impl {
     A.packed = 1;
     return A;
   }
+
+  // x = op⁻¹ b for op = A (sys CHOLMOD_A), L or Lᵀ (CHOLMOD_L, CHOLMOD_Lt).
+  Eigen::VectorXd solve(int sys, const Eigen::VectorXd& b) {
+    SHELLNEWTON_CHECK(factor != nullptr && b.size() == static_cast<Eigen::Index>(factor->n));
+    cholmod_dense B{};
+    B.nrow = static_cast<size_t>(b.size());
+    B.ncol = 1;
+    B.nzmax = B.nrow;
+    B.d = B.nrow;
+    B.x = const_cast<double*>(b.data());
+    B.xtype = CHOLMOD_REAL;
+    B.dtype = CHOLMOD_DOUBLE;
+    cholmod_dense* X = cholmod_solve(sys, factor, &B, &common);
+    if (!X) throw InternalError("CHOLMOD solve failed (status " + std::to_string(common.status) + ")");
+    Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(X->x), b.size());
+    cholmod_free_dense(&X, &common);
+    return x;
+  }
+  const int* permutation() const { return static_cast<const int*>(factor->Perm); }
 };
 
 SparseCholesky::SparseCholesky() : impl_(std::make_unique<Impl>()) {}
 SparseCholesky::~SparseCholesky() = default;
 
-void SparseCholesky::analyze(const Eigen::SparseMatrix<double>& upper) {
+void SparseCholesky::analyze(const Eigen::SparseMatrix<double>& upper, Ordering ordering) {
   if (impl_->factor) cholmod_free_factor(&impl_->factor, &impl_->common);
+  if (ordering == Ordering::kNestedDissection) {
+    impl_->common.nmethods = 1;
+    impl_->common.method[0].ordering = CHOLMOD_METIS;
+  }
   cholmod_sparse A = Impl::view(upper);
   impl_->factor = cholmod_analyze(&A, &impl_->common);
   if (!impl_->factor || impl_->common.status < CHOLMOD_OK)
     throw InternalError("CHOLMOD analysis failed (status " + std::to_string(impl_->common.status) + ")");
+}
+
+void SparseCholesky::analyze_like(const SparseCholesky& analysed) {
+  SHELLNEWTON_CHECK(analysed.impl_->factor != nullptr);
+  if (impl_->factor) cholmod_free_factor(&impl_->factor, &impl_->common);
+  impl_->factor = cholmod_copy_factor(analysed.impl_->factor, &impl_->common);
+  if (!impl_->factor)
+    throw InternalError("CHOLMOD could not copy an analysis (status " + std::to_string(impl_->common.status) + ")");
+  impl_->common.lnz = analysed.impl_->common.lnz;
 }
 
 bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& upper, double shift) {
@@ -63,19 +95,21 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& upper, double 
   return impl_->factor->minor == impl_->factor->n;
 }
 
-Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) {
-  cholmod_dense B{};
-  B.nrow = static_cast<size_t>(b.size());
-  B.ncol = 1;
-  B.nzmax = B.nrow;
-  B.d = B.nrow;
-  B.x = const_cast<double*>(b.data());
-  B.xtype = CHOLMOD_REAL;
-  B.dtype = CHOLMOD_DOUBLE;
-  cholmod_dense* X = cholmod_solve(CHOLMOD_A, impl_->factor, &B, &impl_->common);
-  if (!X) throw InternalError("CHOLMOD solve failed (status " + std::to_string(impl_->common.status) + ")");
-  Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(X->x), b.size());
-  cholmod_free_dense(&X, &impl_->common);
+Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) { return impl_->solve(CHOLMOD_A, b); }
+
+Eigen::VectorXd SparseCholesky::lower_solve(const Eigen::VectorXd& b) {
+  SHELLNEWTON_CHECK(impl_->factor != nullptr && b.size() == static_cast<Eigen::Index>(impl_->factor->n));
+  const int* perm = impl_->permutation();
+  Eigen::VectorXd permuted(b.size());
+  for (Eigen::Index i = 0; i < b.size(); ++i) permuted[i] = b[perm[i]];
+  return impl_->solve(CHOLMOD_L, permuted);
+}
+
+Eigen::VectorXd SparseCholesky::upper_solve(const Eigen::VectorXd& y) {
+  const Eigen::VectorXd permuted = impl_->solve(CHOLMOD_Lt, y);
+  const int* perm = impl_->permutation();
+  Eigen::VectorXd x(y.size());
+  for (Eigen::Index i = 0; i < y.size(); ++i) x[perm[i]] = permuted[i];
   return x;
 }
 

@@ -2,7 +2,8 @@
 // Sparse Cholesky factorisation of a symmetric matrix given by its upper
 // triangle, with CHOLMOD (supernodal). The fill-reducing ordering and the
 // symbolic analysis are computed once per sparsity pattern and reused by
-// every numeric factorisation.
+// every numeric factorisation (and can be shared by factors of matrices with
+// the same pattern).
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
@@ -17,13 +18,24 @@ class SparseCholesky {
   SparseCholesky(const SparseCholesky&) = delete;
   SparseCholesky& operator=(const SparseCholesky&) = delete;
 
+  enum class Ordering {
+    kAutomatic,         ///< CHOLMOD's choice: AMD, or METIS if AMD's fill is large
+    kNestedDissection,  ///< METIS
+  };
   /// Symbolic analysis of `upper`'s pattern (ordering, elimination tree, supernodes).
-  void analyze(const Eigen::SparseMatrix<double>& upper);
+  void analyze(const Eigen::SparseMatrix<double>& upper, Ordering ordering = Ordering::kAutomatic);
+  /// The analysis of `analysed` (same pattern): factors that must be
+  /// comparable, like the shell blocks coupled in time, share its ordering.
+  void analyze_like(const SparseCholesky& analysed);
   /// Numeric factorisation of upper + shift·I in the analysed pattern.
   /// Returns false when that matrix is not positive definite.
   bool factorize(const Eigen::SparseMatrix<double>& upper, double shift);
   /// x = (A + shift·I)⁻¹ b with the last successful factorisation.
   Eigen::VectorXd solve(const Eigen::VectorXd& b);
+  /// The halves of solve(): with P (A + shift·I) Pᵀ = L Lᵀ, lower_solve is
+  /// y = L⁻¹ P b and upper_solve is x = Pᵀ L⁻ᵀ y.
+  Eigen::VectorXd lower_solve(const Eigen::VectorXd& b);
+  Eigen::VectorXd upper_solve(const Eigen::VectorXd& y);
 
   double factor_nonzeros() const;  ///< nnz(L)
   double flop_count() const;       ///< of the last factorisation

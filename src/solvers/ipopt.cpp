@@ -31,10 +31,10 @@
 // proves nothing, and the exact Hessian goes to Ipopt. In Newton's basin
 // (after an uncorrected exact step that cut ‖∇E‖ by kRetryRatio or more)
 // the exact Hessian goes to Ipopt unprobed. On the finger (K = 8) the probe
-// rejected 3 of the 6 exact Hessians it saw, within 2–6 CG iterations, and
+// rejected 3 of the 6 exact Hessians it saw, within 2–7 CG iterations, and
 // none of the 3 it passed (nor the one in the basin) needed a correction:
 // 13 iterations, 17 factorisations and 3 inertia corrections became 10, 10
-// and 0, for probes of 0.26–0.42 s each (7 shell block factorisations and the
+// and 0, for probes of 0.10–0.23 s each (7 shell block factorisations and the
 // CG iterations; a MUMPS factorisation of the path Hessian takes 1.4–2 s).
 // With the diagonal as preconditioner CG found none of the three. The probe
 // runs when every shell is pinned by its fixed vertices or none is (the two

@@ -23,10 +23,35 @@ std::string format(double value) {
   return text;
 }
 
+namespace {
+using SetThreads = void (*)(int);
+using GetThreads = int (*)();
+// OpenBLAS's thread control, if OpenBLAS is the BLAS loaded (looked up once).
+SetThreads openblas_set_threads() {
+  static const auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
+  return set;
+}
+GetThreads openblas_get_threads() {
+  static const auto get = reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  return get;
+}
+}  // namespace
+
 void set_blas_threads(int threads) {
-  using SetThreads = void (*)(int);
   if (threads <= 0) return;
-  if (const auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(threads);
+  if (const SetThreads set = openblas_set_threads()) set(threads);
+}
+
+SerialBlas::SerialBlas() {
+  const SetThreads set = openblas_set_threads();
+  const GetThreads get = openblas_get_threads();
+  if (!set || !get || get() <= 1) return;
+  previous_ = get();
+  set(1);
+}
+
+SerialBlas::~SerialBlas() {
+  if (previous_ > 1) openblas_set_threads()(previous_);
 }
 
 SolveMonitor::SolveMonitor(PathEnergy& energy, const SolverOptions& options, SolverSummary& summary)

@@ -99,6 +99,21 @@ class ExceptionTrap {
 /// OpenMP: gives it `threads` threads (0: leaves it alone).
 void set_blas_threads(int threads);
 
+/// One OpenBLAS thread while alive (the previous count after), for BLAS
+/// called from OpenMP threads or on small dense blocks, where OpenBLAS's
+/// pool costs more than it gives: newton-cg's shell block factors on the
+/// finger took 25 s with 2 OpenBLAS threads, 4 s with 1. No-op for other BLAS.
+class SerialBlas {
+ public:
+  SerialBlas();
+  ~SerialBlas();
+  SerialBlas(const SerialBlas&) = delete;
+  SerialBlas& operator=(const SerialBlas&) = delete;
+
+ private:
+  int previous_ = 0;  // 0: nothing to restore
+};
+
 // The backends. Each minimises E from x, reporting through the monitor.
 void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);
 void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x);

@@ -18,10 +18,12 @@
 // superlinear (order 1.5) while early, inexact steps stay cheap.
 //
 // Preconditioner (shell_preconditioner.h). One sparse Cholesky factor per
-// interior shell of its diagonal block, L_k L_kᵀ = H_kk + τ_k I (pattern
-// analysed once, blocks factorised in parallel over the shells; τ_k the
-// smallest of a geometric sequence for which the factor exists, the rule is
-// in shell_preconditioner.cpp); the path Hessian itself is never factorised.
+// interior shell of its diagonal block, L_k L_kᵀ = H_kk + τ_k I (CHOLMOD,
+// supernodal; one analysis with a METIS ordering shared by all shells; blocks
+// factorised in parallel over the shells, OpenBLAS on one thread meanwhile;
+// τ_k the smallest of a geometric sequence for which the factor exists, the
+// rule is in shell_preconditioner.cpp); the path Hessian itself is never
+// factorised.
 // Block Jacobi, M = diag(H_kk + τ_k I), leaves the coupling of neighbouring
 // shells out: H ≈ K T ⊗ A for a time Laplacian T, so a motion that is
 // smooth in time has sᵀHs ≈ (1 − cos(π/K)) sᵀMs, and the M-norm region
@@ -29,10 +31,13 @@
 // 1/(1 − cos(π/K)) ≈ 13 for K = 8. The default therefore couples the block
 // factors in time, M = L (T/2 ⊗ I) Lᵀ (exact when neighbouring blocks are
 // alike, ∂₁∂₂W ≈ −∂₂²W), at the cost of block Jacobi: on the finger (K = 8)
-// it converged in 36 iterations where block Jacobi had not after 100. (The
+// it converged in 28 iterations where block Jacobi had not after 100. (The
 // approximation is cruder where neighbouring shells are rotated against each
 // other: at the minimiser of the plate, K = 6, CG needs 21 iterations with
-// it, 13 with block Jacobi, 465 with the diagonal; newton_cg_test.)
+// it, 13 with block Jacobi, 462 with the diagonal; newton_cg_test.) The
+// ordering matters to the coupling, which compares factors: on the finger
+// CHOLMOD's AMD gave 61 iterations and 513 block factorisations, METIS 28
+// and 222 (Eigen's simplicial LLᵀ with its AMD, used before: 36 and 274).
 //
 // Rigid motions. Without fixed vertices E is invariant under an independent
 // rigid motion of every interior shell: ∇E is orthogonal to the 6 rigid

@@ -92,8 +92,13 @@ ShellPreconditioner::ShellPreconditioner(PreconditionerKind kind, const Eigen::S
         }
     block.upper.makeCompressed();
     if (kind_ != PreconditionerKind::kDiagonal) {
-      block.factor = std::make_unique<BlockFactor>();
-      block.factor->analyzePattern(block.upper);
+      // One ordering for all shells (the blocks share their pattern): the
+      // time coupling compares the factors of neighbouring shells.
+      block.factor = std::make_unique<SparseCholesky>();
+      if (s == 0)
+        block.factor->analyze(block.upper, SparseCholesky::Ordering::kNestedDissection);
+      else
+        block.factor->analyze_like(*blocks_[0].factor);
     }
   }
   // (T/2)⁻¹ = 2 T⁻¹, with (T⁻¹)_ij = min(i, j) (S + 1 − max(i, j)) / (S + 1) for i, j = 1..S.
@@ -110,6 +115,7 @@ bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const
   int failures = 0;
   long attempts = 0;
   const int shells = static_cast<int>(blocks_.size());
+  const SerialBlas serial_blas;  // the blocks are factorised in parallel, and their supernodes are small
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : failures, attempts)
   for (int s = 0; s < shells; ++s) {
     Block& block = blocks_[s];
@@ -138,10 +144,8 @@ bool ShellPreconditioner::update_block(Block& block, long& factorizations) {
   double shift = block.shift / 4;
   if (shift < beta) shift = project_rigid_modes_ ? beta : 0.0;
   for (int attempt = 0; attempt < kMaxShiftIncreases; ++attempt) {
-    block.factor->setShift(shift);
-    block.factor->factorize(block.upper);
     ++factorizations;
-    if (block.factor->info() == Eigen::Success) {
+    if (block.factor->factorize(block.upper, shift)) {
       block.shift = shift;
       return true;
     }
@@ -156,6 +160,7 @@ void ShellPreconditioner::project(Eigen::Ref<Eigen::VectorXd> v, const Block& bl
 
 void ShellPreconditioner::apply(const Eigen::VectorXd& r, Eigen::VectorXd& z, int threads) const {
   z.resize(r.size());
+  const SerialBlas serial_blas;  // the block solves run in parallel
   if (kind_ == PreconditionerKind::kTimeCoupled) return apply_time_coupled(r, z, threads);
   const int shells = static_cast<int>(blocks_.size());
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
@@ -184,14 +189,14 @@ void ShellPreconditioner::apply_time_coupled(const Eigen::VectorXd& r, Eigen::Ve
     const Block& block = blocks_[s];
     Eigen::VectorXd residual = r.segment(s * block_size_, block_size_);
     project(residual, block);
-    coordinates.col(s) = block.factor->matrixL().solve(block.factor->permutationP() * residual);
+    coordinates.col(s) = block.factor->lower_solve(residual);
   }
   mixed.noalias() = coordinates * time_coupling_;  // symmetric: column s = Σ_t C_st coordinates_t
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
   for (int s = 0; s < shells; ++s) {
     const Block& block = blocks_[s];
     auto out = z.segment(s * block_size_, block_size_);
-    out = block.factor->permutationPinv() * Eigen::VectorXd(block.factor->matrixU().solve(mixed.col(s)));
+    out = block.factor->upper_solve(mixed.col(s));
     project(out, block);
   }
 }

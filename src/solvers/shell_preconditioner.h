@@ -2,18 +2,18 @@
 // The linear algebra of the newton-cg backend on the path Hessian, whose
 // unknowns are shell-major (x[3(f(k−1)+j)+c]: f free vertices per shell):
 // the product with the Hessian from its upper triangle, and the
-// preconditioner: one sparse Cholesky factor per interior shell's diagonal
-// block, coupled in time (the default) or as block Jacobi, or the plain
-// diagonal, the baseline they are measured against; each combined with the
-// projection that removes each shell's rigid motions when there are no
-// fixed vertices.
+// preconditioner: one sparse Cholesky factor (CHOLMOD, one shared ordering)
+// per interior shell's diagonal block, coupled in time (the default) or as
+// block Jacobi, or the plain diagonal, the baseline they are measured
+// against; each combined with the projection that removes each shell's
+// rigid motions when there are no fixed vertices.
 
 #include <Eigen/Core>
-#include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 #include <memory>
 #include <vector>
 
+#include "linalg/sparse_cholesky.h"
 #include "solvers/monitor.h"
 
 namespace shellnewton::detail {
@@ -61,11 +61,10 @@ class ShellPreconditioner {
   double shift(int shell) const { return blocks_[static_cast<std::size_t>(shell)].shift; }
 
  private:
-  using BlockFactor = Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Upper, Eigen::AMDOrdering<int>>;
   struct Block {
     Eigen::SparseMatrix<double> upper;  // the diagonal block's upper triangle
     std::vector<int> source;            // the path Hessian's value index of each entry
-    std::unique_ptr<BlockFactor> factor;
+    std::unique_ptr<SparseCholesky> factor;
     Eigen::VectorXd inverse_diagonal;   // kDiagonal
     double shift = 0.0;                 // the last shift (factor kinds)
     Eigen::MatrixXd rigid_modes;        // orthonormal columns (empty without projection)
