@@ -110,6 +110,7 @@ void add_ratios_to_newton(const BenchScene& scene, nlohmann::json& runs, std::si
 }  // namespace
 
 int main(int argc, char** argv) {
+  retain_freed_memory();  // as the command-line tool does
   auto given = bench::parse_options(argc, argv,
                                     {{"data", SHELLNEWTON_DATA_DIR},
                                      {"out", "."},

@@ -69,6 +69,7 @@ const std::map<std::string, LdltOrdering> kOrderings = {
 }  // namespace
 
 int main(int argc, char** argv) {
+  retain_freed_memory();  // as the command-line tool does
   auto given = bench::parse_options(argc, argv, {{"data", SHELLNEWTON_DATA_DIR}, {"out", "."}, {"threads", "2"},
                                                  {"repeats", "3"}, {"orderings", "amd,amf,scotch,pord,qamd,auto"}});
   const int threads = std::stoi(given["threads"]), repeats = std::stoi(given["repeats"]);

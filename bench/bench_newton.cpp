@@ -18,6 +18,7 @@
 #include "options.h"
 
 int main(int argc, char** argv) {
+  shellnewton::retain_freed_memory();  // as the command-line tool does
   auto options_given = shellnewton::bench::parse_options(argc, argv, {{"data", SHELLNEWTON_DATA_DIR}, {"out", "."}, {"threads", "2"}});
   const std::string data = options_given["data"], out = options_given["out"];
   const int threads = std::stoi(options_given["threads"]);

@@ -12,8 +12,12 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <ostream>
 #include <shellnewton/energy.h>
@@ -250,6 +254,34 @@ TEST(SolverInterface, ThreadsOptionSetsTheEnergysThreads) {
   o.threads = 0;  // the default leaves the energy's count alone
   solve(e, o, x);
   EXPECT_EQ(e.threads(), 2);
+}
+
+// retain_freed_memory(): a large block freed and allocated again is the same
+// memory, so touching it again costs no page faults (with glibc's defaults
+// the block is a fresh mapping each time: one fault per 4 KiB page).
+long minor_page_faults() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_minflt;
+}
+
+TEST(SolverInterface, RetainFreedMemoryReusesALargeFreedBlock) {
+  retain_freed_memory();
+  constexpr std::size_t kBytes = std::size_t{256} << 20;
+  static char* volatile kept;  // so that the compiler keeps the allocations
+  const auto touch = [] {
+    char* block = static_cast<char*>(std::malloc(kBytes));
+    ASSERT_NE(block, nullptr);
+    std::memset(block, 1, kBytes);
+    kept = block;
+    std::free(kept);
+  };
+  touch();  // the heap grows once
+  const long before = minor_page_faults();
+  touch();
+  const long faults = minor_page_faults() - before;
+  std::printf("%ld page faults touching a freed 256 MiB block again (%zu pages)\n", faults, kBytes / 4096);
+  EXPECT_LT(faults, static_cast<long>(kBytes / 4096 / 10));
 }
 
 // ---------------------------------------------------------------------------

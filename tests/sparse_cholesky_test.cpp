@@ -77,6 +77,17 @@ TEST(SparseCholesky, HalfSolvesComposeToTheSolveAndAnAnalysisIsShared) {
   }
 }
 
+TEST(SparseCholesky, EachAnalysisUsesItsOwnOrdering) {
+  const SparseMatrix a = grid_laplacian(30, 1.0, 0.01);
+  SparseCholesky automatic, nested, reused;
+  automatic.analyze(a);
+  nested.analyze(a, SparseCholesky::Ordering::kNestedDissection);
+  ASSERT_NE(automatic.factor_nonzeros(), nested.factor_nonzeros());  // AMD's and METIS' fill differ here
+  reused.analyze(a, SparseCholesky::Ordering::kNestedDissection);
+  reused.analyze(a);
+  EXPECT_EQ(reused.factor_nonzeros(), automatic.factor_nonzeros());
+}
+
 TEST(SparseCholesky, ReportsAMatrixThatIsNotPositiveDefinite) {
   const SparseMatrix a = grid_laplacian(20, 1.0, 0.0);  // eigenvalues in (0, 8)
   SparseCholesky factor;

@@ -131,4 +131,13 @@ double paper_gradient_tolerance(const PathEnergy& energy);
 /// for what `x` then holds).
 SolverSummary solve(PathEnergy& energy, const SolverOptions& options, Eigen::VectorXd& x);
 
+/// Process-wide, for programs that run large solves (the command-line tool
+/// and the benchmarks call it first): glibc's malloc keeps freed memory for
+/// reuse instead of returning large blocks to the system. MUMPS allocates and
+/// frees its factor workspace at every factorisation, and with glibc's
+/// defaults those pages are mapped and faulted in afresh each time (ipopt on
+/// the finger: 865 000 page faults, 165 000 with this). The process keeps its
+/// peak memory until it exits. No-op with other C libraries.
+void retain_freed_memory();
+
 }  // namespace shellnewton

@@ -7,6 +7,7 @@
 #include <iostream>
 #include <shellnewton/config.h>
 #include <shellnewton/errors.h>
+#include <shellnewton/solver.h>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -87,6 +88,7 @@ int run(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  shellnewton::retain_freed_memory();
   try {
     return run(argc, argv);
   } catch (const shellnewton::InputError& e) {

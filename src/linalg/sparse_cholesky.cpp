@@ -12,10 +12,19 @@ struct SparseCholesky::Impl {
 
   Impl() {
     cholmod_start(&common);
+    configure(Ordering::kAutomatic);
+  }
+  // CHOLMOD's defaults, then ours.
+  void configure(Ordering ordering) {
+    cholmod_defaults(&common);
     common.supernodal = CHOLMOD_SUPERNODAL;
     common.print = 0;
     common.error_handler = nullptr;  // failures are reported through common.status
     common.quick_return_if_not_posdef = 1;
+    if (ordering == Ordering::kNestedDissection) {
+      common.nmethods = 1;
+      common.method[0].ordering = CHOLMOD_METIS;
+    }
   }
   ~Impl() {
     if (factor) cholmod_free_factor(&factor, &common);
@@ -65,10 +74,7 @@ SparseCholesky::~SparseCholesky() = default;
 
 void SparseCholesky::analyze(const Eigen::SparseMatrix<double>& upper, Ordering ordering) {
   if (impl_->factor) cholmod_free_factor(&impl_->factor, &impl_->common);
-  if (ordering == Ordering::kNestedDissection) {
-    impl_->common.nmethods = 1;
-    impl_->common.method[0].ordering = CHOLMOD_METIS;
-  }
+  impl_->configure(ordering);
   cholmod_sparse A = Impl::view(upper);
   impl_->factor = cholmod_analyze(&A, &impl_->common);
   if (!impl_->factor || impl_->common.status < CHOLMOD_OK)

@@ -1,8 +1,13 @@
+#include <climits>
 #include <cmath>
 #include <shellnewton/errors.h>
 #include <shellnewton/solver.h>
 
 #include "solvers/monitor.h"
+
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 namespace shellnewton {
 namespace {
@@ -94,6 +99,13 @@ SolverSummary solve(PathEnergy& energy, const SolverOptions& options, Eigen::Vec
   detail::SolveMonitor monitor(energy, options, summary);
   entry(options.backend).minimize(monitor, options, x);
   return summary;
+}
+
+void retain_freed_memory() {
+#ifdef __GLIBC__
+  mallopt(M_MMAP_MAX, 0);              // every block from the heap, where freed ones are reused
+  mallopt(M_TRIM_THRESHOLD, INT_MAX);  // and the heap is not trimmed back
+#endif
 }
 
 }  // namespace shellnewton
