@@ -99,10 +99,12 @@ class ExceptionTrap {
 /// OpenMP: gives it `threads` threads (0: leaves it alone).
 void set_blas_threads(int threads);
 
-/// One OpenBLAS thread while alive (the previous count after), for BLAS
-/// called from OpenMP threads or on small dense blocks, where OpenBLAS's
-/// pool costs more than it gives: newton-cg's shell block factors on the
-/// finger took 25 s with 2 OpenBLAS threads, 4 s with 1. No-op for other BLAS.
+/// One OpenBLAS thread while alive (process-wide; the previous count after),
+/// for BLAS called from OpenMP threads or on small dense blocks, where
+/// OpenBLAS's pool costs more than it gives: newton-cg on the finger (its
+/// shell blocks by CHOLMOD) took 16 s with 2 OpenBLAS threads, 25 s with the
+/// blocks one after another on 2 OpenBLAS threads, 4 s with 1. No-op for
+/// other BLAS.
 class SerialBlas {
  public:
   SerialBlas();
