@@ -25,6 +25,7 @@
 #include <utility>
 #include <vector>
 
+#include "solvers/indefiniteness_probe.h"
 #include "test_support.h"
 
 namespace shellnewton {
@@ -223,7 +224,7 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 // - ipopt: at most two Hessians per iteration (an exact one the probe
 //   rejected and the projected one; at least one in all), at least one
 //   factorisation per iteration, at most one inertia correction each, at
-//   most 15 probe CG iterations per Hessian;
+//   most IndefinitenessProbe::kMaxIterations probe CG iterations per Hessian;
 // - dfp, lbfgs: per iteration at least one gradient (at the accepted point)
 //   and two energies, the summary's gradients are the last record's, no
 //   Hessian, no skipped update (the strong Wolfe conditions give yᵀs > 0).
@@ -273,8 +274,8 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       count("Hessians", s.hessian_evaluations, std::min(n, 1L), 2 * n);
       count("factorisations", s.factorizations, n, kAny);
       count("inertia corrections", s.inertia_corrections, 0, n);
-      // 15: IndefinitenessProbe::kMaxIterations
-      count("probe CG iterations", s.krylov_iterations, 0, 15 * s.hessian_evaluations);
+      count("probe CG iterations", s.krylov_iterations, 0,
+            detail::IndefinitenessProbe::kMaxIterations * s.hessian_evaluations);
       break;
     case Backend::kDfp:
     case Backend::kLbfgs:

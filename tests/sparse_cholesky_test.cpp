@@ -19,6 +19,7 @@ namespace shellnewton {
 namespace {
 
 using detail::SparseCholesky;
+using test_support::relative_residual;
 using test_support::Rng;
 using test_support::VectorXd;
 using SparseMatrix = Eigen::SparseMatrix<double>;
@@ -38,10 +39,6 @@ SparseMatrix grid_laplacian(int n, double scale, double diagonal) {
   upper.setFromTriplets(entries.begin(), entries.end());
   upper.makeCompressed();
   return upper;
-}
-
-double relative_residual(const SparseMatrix& upper, double shift, const VectorXd& x, const VectorXd& b) {
-  return (upper.selfadjointView<Eigen::Upper>() * x + shift * x - b).norm() / b.norm();
 }
 
 TEST(SparseCholesky, HalfSolvesComposeToTheSolveAndAnAnalysisIsShared) {

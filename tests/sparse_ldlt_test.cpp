@@ -19,6 +19,7 @@ namespace {
 using detail::LdltOrdering;
 using detail::SparseLdlt;
 using test_support::kPi;
+using test_support::relative_residual;
 using test_support::Rng;
 using test_support::VectorXd;
 using SparseMatrix = Eigen::SparseMatrix<double>;
@@ -27,10 +28,6 @@ SparseMatrix upper_of(const SparseMatrix& symmetric) {
   SparseMatrix upper = symmetric.triangularView<Eigen::Upper>();
   upper.makeCompressed();
   return upper;
-}
-
-double relative_residual(const SparseMatrix& upper, double shift, const VectorXd& x, const VectorXd& b) {
-  return (upper.selfadjointView<Eigen::Upper>() * x + shift * x - b).norm() / b.norm();
 }
 
 // ‖(A + shift·I) x − b‖∞ / (‖A + shift·I‖∞ ‖x‖∞ + ‖b‖∞): ~ε for a backward-stable solve.

@@ -268,6 +268,12 @@ inline VectorXd random_vector(Rng& rng, Eigen::Index n, double scale) {
   return v;
 }
 
+/// ‖(A + shift·I) x − b‖ / ‖b‖ for the symmetric A given by its upper triangle.
+inline double relative_residual(const Eigen::SparseMatrix<double>& upper, double shift, const VectorXd& x,
+                                const VectorXd& b) {
+  return (upper.selfadjointView<Eigen::Upper>() * x + shift * x - b).norm() / b.norm();
+}
+
 /// A uniformly distributed rotation (a normalised Gaussian quaternion).
 inline Mat3 random_rotation(Rng& rng) {
   const kernels::Vec<4> q = random_vector<4>(rng, 1.0).normalized();

@@ -136,7 +136,7 @@ SolverSummary solve(PathEnergy& energy, const SolverOptions& options, Eigen::Vec
 /// reuse instead of returning large blocks to the system. MUMPS allocates and
 /// frees its factor workspace at every factorisation, and with glibc's
 /// defaults those pages are mapped and faulted in afresh each time (ipopt on
-/// the finger: 865 000 page faults, 165 000 with this). The process keeps its
+/// the finger: 865 000 page faults, 166 000 with this). The process keeps its
 /// peak memory until it exits. No-op with other C libraries.
 void retain_freed_memory();
 
