@@ -1,0 +1,75 @@
+#pragma once
+/// @file
+/// The multilevel cascade of the paper (§8): one sequence of edge collapses
+/// decimates both end shells at once, so every level is a pair of shells with
+/// the same connectivity; a coarse path is carried to the next finer level by
+/// nodal interpolation of the re-inserted vertices (prolongation).
+
+#include <shellnewton/mesh.h>
+#include <vector>
+
+namespace shellnewton {
+
+/// How the hierarchy is built.
+struct DecimationOptions {
+  int levels = 1;            ///< levels, the finest (the input) included; 1: no decimation
+  double reduction = 0.3;    ///< node factor between consecutive levels, 0 < F < 1
+  double min_angle_degrees = 5.0;  ///< no collapse may leave a triangle with a smaller angle, in either shell
+  /// Weight of the local deformation energy density in the collapse cost
+  /// (0: plain quadrics of both shapes): strongly deforming regions stay fine.
+  double deformation_weight = 0.0;
+
+  /// Empty when valid, else the first invalid option in one line.
+  std::string validate() const;
+};
+
+/// One level: a pair of shells with the same connectivity, whose vertices are
+/// a subset of the finest level's (halfedge collapses keep positions).
+struct Level {
+  Topology topology;                  ///< connectivity, vertices numbered 0..n_l−1
+  Vertices start, end;                ///< the end shells at this resolution
+  std::vector<int> finest_vertex;     ///< finest-level index of each vertex, ascending
+  std::vector<int> fixed_vertices;    ///< fixed vertices in this level's numbering
+};
+
+/// One halfedge collapse: `removed` (a finest-level vertex index) merges into
+/// `kept`. The faces are what is needed to undo it.
+struct Collapse {
+  int removed = -1;
+  int kept = -1;
+  /// The faces (finest-level indices) incident to `removed` before the collapse.
+  Faces faces_before;
+};
+
+/// The levels of the cascade, coarsest first; level(num_levels()−1) is the input.
+class Hierarchy {
+ public:
+  /// Decimates start and end together. `fixed` vertices are never removed,
+  /// boundary vertices are only collapsed along the boundary. Throws
+  /// InputError for invalid options.
+  static Hierarchy build(const Topology& topology, const Vertices& start, const Vertices& end,
+                         const std::vector<int>& fixed, const DecimationOptions& options);
+
+  int num_levels() const { return static_cast<int>(levels_.size()); }
+  const Level& level(int l) const { return levels_.at(static_cast<std::size_t>(l)); }
+  /// Every collapse, in the order applied (finest to coarsest).
+  const std::vector<Collapse>& collapses() const { return collapses_; }
+
+  /// The faces (finest-level numbering) after undoing every collapse from the
+  /// coarsest level: the input's faces, up to the order of the list.
+  Faces undo_all() const;
+
+  /// Carries the shells of a path on level l (K+1 shells, end shells
+  /// included) to level l+1: coarse vertices keep their positions, re-inserted
+  /// ones follow the local deformation of their neighbourhood from the
+  /// level's start shell, fixed vertices take their prescribed positions, and
+  /// the end shells are level l+1's own.
+  std::vector<Vertices> prolongate(int l, const std::vector<Vertices>& coarse_shells) const;
+
+ private:
+  std::vector<Level> levels_;
+  std::vector<Collapse> collapses_;
+  std::vector<int> level_collapse_end_;  ///< collapses_[0 .. end_l) take the finest level to level l
+};
+
+}  // namespace shellnewton
