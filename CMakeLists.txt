@@ -76,6 +76,8 @@ add_library(shellnewton_lib SHARED
   src/solvers/quasi_newton.cpp
   src/solvers/solve.cpp
   src/io/output.cpp
+  src/io/vtk_series.cpp
+  src/io/shell_pair.cpp
 )
 add_library(shellnewton::shellnewton ALIAS shellnewton_lib)
 set_target_properties(shellnewton_lib PROPERTIES OUTPUT_NAME shellnewton EXPORT_NAME shellnewton)
@@ -101,12 +103,19 @@ target_link_libraries(shellnewton_lib PRIVATE shellnewton::mumps)
 
 # The command-line tool.
 add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp
-                               src/cli/scene.cpp src/cli/solve_command.cpp)
+                               src/cli/scene.cpp src/cli/solve_command.cpp src/cli/render_command.cpp)
 set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
 target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(shellnewton_cli PRIVATE shellnewton_lib CLI11::CLI11 nlohmann_json::nlohmann_json
                                               tomlplusplus::tomlplusplus)
+# shellnewton render draws with src/cli/render.py: installed in share/shellnewton,
+# copied beside the executable's share/shellnewton in the build tree.
+set(SHELLNEWTON_PYTHON "/usr/bin/python3" CACHE FILEPATH "python3 with numpy and matplotlib, for shellnewton render")
+file(RELATIVE_PATH SHELLNEWTON_SCRIPT_DIR "/${CMAKE_INSTALL_BINDIR}" "/${CMAKE_INSTALL_DATADIR}/shellnewton")
+target_compile_definitions(shellnewton_cli PRIVATE SHELLNEWTON_PYTHON="${SHELLNEWTON_PYTHON}"
+                                                   SHELLNEWTON_SCRIPT_DIR="${SHELLNEWTON_SCRIPT_DIR}")
+configure_file(src/cli/render.py ${CMAKE_CURRENT_BINARY_DIR}/share/shellnewton/render.py COPYONLY)
 
 # Installation as a CMake package: find_package(shellnewton), target shellnewton::shellnewton.
 include(CMakePackageConfigHelpers)
@@ -114,6 +123,7 @@ install(TARGETS shellnewton_lib shellnewton_cli EXPORT shellnewtonTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES src/cli/render.py DESTINATION ${CMAKE_INSTALL_DATADIR}/shellnewton)
 install(DIRECTORY include/shellnewton DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} PATTERN "*.in" EXCLUDE)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/include/shellnewton/config.h
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/shellnewton)

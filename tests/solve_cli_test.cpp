@@ -507,7 +507,7 @@ TEST_F(SolveCliTest, OutputsOfAnEarlierRunSurviveAFailingRun) {
   const fs::path out = temp("out");
   ASSERT_EQ(solve(plate, plate_rolled, 3, out, {"--quiet"}).status, 0);
   const auto before = snapshot(out);
-  ASSERT_EQ(before.size(), 5u);
+  ASSERT_EQ(before.size(), 10u);  // 4 shells as .ply and .vtp, path.pvd, report.json
   check_bad_input(solve(plate, plate_rolled, 2, out, {"--eta", "-1"}), {"eta"});
   check_bad_input(solve(plate, square_bent, 2, out), {"square4_bent.ply"});
   EXPECT_EQ(snapshot(out), before);
@@ -515,9 +515,10 @@ TEST_F(SolveCliTest, OutputsOfAnEarlierRunSurviveAFailingRun) {
   // A complete new run replaces them, shells of the longer path included; no temporaries remain.
   ASSERT_EQ(solve(plate, plate_rolled, 2, out, {"--quiet"}).status, 0);
   const auto after = snapshot(out);
-  EXPECT_EQ(after.size(), 4u);
+  EXPECT_EQ(after.size(), 8u);
   for (const auto& file : after) EXPECT_NE(file.first.front(), '.') << file.first;
   EXPECT_FALSE(fs::exists(out / shell_name(3)));
+  EXPECT_FALSE(fs::exists(out / "shell_003.vtp"));
   EXPECT_EQ(report(out)["steps"], 2);
   EXPECT_NE(after.at("report.json"), before.at("report.json"));
 }

@@ -63,10 +63,12 @@ void prepare_output_directory(const std::string& directory);
 
 /// Writes the path with unknowns `x` into `directory` (which must exist):
 /// shell_file_name(k, K) for k = 0..K with path_face_properties, and
-/// report.json (solve_report). All files are first written under temporary
+/// report.json (solve_report), and the same shells as a ParaView time series:
+/// shell_<k>.vtp (VTK XML PolyData, the face properties as cell data) listed
+/// in path.pvd with the times k/K. All files are first written under temporary
 /// names in `directory` and only then renamed, so a failure leaves the files
 /// of an earlier run in place (and no temporaries). Shell files of an earlier
-/// run that are not part of this path (shell_<digits>.ply with another name)
+/// run that are not part of this path (shell_<digits>.ply or .vtp with another name)
 /// are removed once the new files are in place. Throws InputError when a file
 /// cannot be written or renamed.
 void write_solve_output(const std::string& directory, const PathEnergy& energy, const SolverSummary& summary,

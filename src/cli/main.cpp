@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "cli/energy_commands.h"
+#include "cli/render_command.h"
 #include "cli/solve_command.h"
 
 namespace {
@@ -62,6 +63,7 @@ int run(int argc, char** argv) {
       shellnewton::cli::add_solve_command(app, exit_status),
       shellnewton::cli::add_energy_command(app),
       shellnewton::cli::add_path_energy_command(app),
+      shellnewton::cli::add_render_command(app, exit_status),
   };
 
   try {

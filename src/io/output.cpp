@@ -14,6 +14,8 @@
 #include <shellnewton/errors.h>
 #include <system_error>
 
+#include "io/vtk_series.h"
+
 namespace shellnewton {
 namespace {
 
@@ -31,9 +33,9 @@ Json file_or_null(const std::string& path) { return path.empty() ? Json(nullptr)
 /// write each other's temporaries.
 std::string temporary_suffix() { return "." + std::to_string(::getpid()) + ".partial"; }
 
-/// shell_<digits>.ply, the name pattern of shell_file_name().
-bool is_shell_file_name(const std::string& name) {
-  const std::string prefix = "shell_", suffix = ".ply";
+/// shell_<digits><suffix>, the name pattern of shell_file_name() (".ply") and vtk::shell_vtp_name() (".vtp").
+bool is_shell_file_name(const std::string& name, const std::string& suffix) {
+  const std::string prefix = "shell_";
   if (name.size() <= prefix.size() + suffix.size() || name.compare(0, prefix.size(), prefix) != 0 ||
       name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0)
     return false;
@@ -255,15 +257,25 @@ void write_solve_output(const std::string& directory, const PathEnergy& energy, 
     mesh.vertices = shells[static_cast<std::size_t>(k)];
     write_ply(pending.add(dir / shell_file_name(k, steps)).string(), mesh, properties[static_cast<std::size_t>(k)]);
   }
+  // The ParaView time series of the same shells.
+  std::vector<std::string> vtk_files;
+  for (int k = 0; k <= steps; ++k) {
+    vtk_files.push_back(vtk::shell_vtp_name(k, steps));
+    mesh.vertices = shells[static_cast<std::size_t>(k)];
+    write_text(pending.add(dir / vtk_files.back()), vtk::polydata(mesh, properties[static_cast<std::size_t>(k)]));
+  }
+  names.insert(vtk_files.begin(), vtk_files.end());
+  write_text(pending.add(dir / vtk::kSeriesName), vtk::collection(vtk_files));
   write_text(pending.add(dir / kReportName), report);  // renamed last: a new report means new shells
   pending.rename_all();
 
-  // Shells of an earlier, longer path would read as part of this one.
+  // Shells (.ply, .vtp) of an earlier, longer path would read as part of this one.
   std::vector<fs::path> stale;
   std::error_code ec;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
-    if (is_shell_file_name(name) && !names.count(name)) stale.push_back(it->path());
+    const bool shell = is_shell_file_name(name, ".ply") || is_shell_file_name(name, ".vtp");
+    if (shell && !names.count(name)) stale.push_back(it->path());
   }
   for (const fs::path& path : stale) fs::remove(path, ec);
 }
