@@ -31,3 +31,13 @@ run_step("run the consumer" "${consumer_build}/consumer"
 # The installed executable must find the installed library from any prefix.
 run_step("run the installed shellnewton" "${prefix}/bin/shellnewton" energy
          --undeformed "${SOURCE_DIR}/data/simple/square4.ply" --deformed "${SOURCE_DIR}/data/simple/square4_bent.ply")
+# The installed render finds its installed script (share/shellnewton/render.py).
+set(path_dir "${WORK_DIR}/path")
+file(REMOVE_RECURSE "${path_dir}")
+run_step("run the installed shellnewton solve" "${prefix}/bin/shellnewton" solve --quiet --steps 2
+         --start "${SOURCE_DIR}/data/simple/square4.ply" --end "${SOURCE_DIR}/data/simple/square4_bent.ply"
+         --out "${path_dir}")
+run_step("run the installed shellnewton render" "${prefix}/bin/shellnewton" render "${path_dir}")
+if(NOT EXISTS "${path_dir}/path_w_mem.png" OR NOT EXISTS "${path_dir}/path_superimposed.png")
+  message(FATAL_ERROR "install_consumer: shellnewton render wrote no pictures into ${path_dir}")
+endif()

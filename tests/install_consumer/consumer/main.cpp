@@ -1,5 +1,7 @@
-// Computes W[A, B] and W[A, A] with the installed library.
-// Usage: consumer A.ply B.ply; exit status 0 when W[A, B] is finite and > 0 and W[A, A] == 0.
+// Computes W[A, B] and W[A, A] with the installed library, the long way and
+// with the one-call entry (shellnewton.h), and solves a 2-step path.
+// Usage: consumer A.ply B.ply; exit status 0 when W[A, B] is finite and > 0,
+// W[A, A] == 0, both ways agree and the path solve converges.
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -7,6 +9,7 @@
 #include <shellnewton/energy.h>
 #include <shellnewton/errors.h>
 #include <shellnewton/mesh.h>
+#include <shellnewton/shellnewton.h>
 
 int main(int argc, char** argv) {
   if (argc != 3) {
@@ -33,6 +36,19 @@ int main(int argc, char** argv) {
     }
     if (w_aa != 0.0) {
       std::fprintf(stderr, "consumer: W[A, A] should be exactly 0\n");
+      return 1;
+    }
+
+    const shellnewton::ShellPair pair = shellnewton::load_shell_pair(argv[1], argv[2]);
+    if (pair.energy(material) != w_ab) {
+      std::fprintf(stderr, "consumer: ShellPair::energy differs from deformation_energy\n");
+      return 1;
+    }
+    const shellnewton::PathSolution path = shellnewton::solve_path(pair, 2, material);
+    std::printf("solve_path: %s, E = %.17g\n", shellnewton::to_string(path.summary.status).c_str(),
+                path.summary.path_energy);
+    if (!path.summary.converged()) {
+      std::fprintf(stderr, "consumer: the 2-step path did not converge: %s\n", path.summary.message.c_str());
       return 1;
     }
     return 0;
