@@ -223,9 +223,18 @@ def frame(axes, bounds):
 
 
 def path_title(report, directory):
-    return "%s: E = %.6g, K = %d, $\\eta$ = %g, %s" % (
-        os.path.basename(os.path.normpath(directory)) or directory, report["path_energy"], report["steps"],
-        report["eta"], report["status"])
+    """What was solved (the scene, else start -> end, else the folder) and how it ended."""
+    def name(key):
+        value = report.get(key)
+        return os.path.basename(value) if isinstance(value, str) else None
+    if name("scene"):
+        what = name("scene")
+    elif name("start") and name("end"):
+        what = "%s $\\to$ %s" % (name("start"), name("end"))
+    else:
+        what = os.path.basename(os.path.normpath(directory))
+    return "%s: E = %.6g, K = %d, $\\eta$ = %g, %s" % (what, report["path_energy"], report["steps"], report["eta"],
+                                                     report["status"])
 
 
 def save(figure, path):
