@@ -295,7 +295,8 @@ Command add_solve_command(CLI::App& parent, int& exit_status) {
     if (!app->get_option_no_throw("--" + setting.name))  // the material options are there already
       std::visit([&](auto* value) { add_setting(*app, setting, value); }, setting.value);
   app->footer(
-      "Writes OUT/shell_000.ply ... OUT/shell_K.ply and OUT/report.json. Exit status: 0 converged, 1 bad input, "
+      "Writes OUT/shell_000.ply ... OUT/shell_K.ply, the same shells as a ParaView series (OUT/path.pvd, "
+      "OUT/shell_*.vtp) and OUT/report.json. Exit status: 0 converged, 1 bad input, "
       "2 stopped without meeting the tolerance (the path so far is written), 3 internal error.");
   return {app, [settings, app, &exit_status] { exit_status = run_solve(*settings, *app); }};
 }
