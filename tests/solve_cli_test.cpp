@@ -358,7 +358,7 @@ TEST_F(SolveCliTest, SceneFormEqualsFlagFormWithoutTheWordSolve) {
   EXPECT_EQ(s["fixed_vertices"], 2);
   EXPECT_EQ(s["gradient_tolerance"], 1e-6);
   EXPECT_TRUE(close_relative(s["path_energy"], f["path_energy"], 1e-12));
-  EXPECT_EQ(snapshot(temp("from_scene")).size(), 4u);  // 3 shells and the report
+  EXPECT_EQ(snapshot(temp("from_scene")).size(), 8u);  // 3 shells as .ply and .vtp, path.pvd, the report
 
   // `solve` spelled out, and flags before the scene, make no difference.
   const Result spelled = run({"solve", "--out", temp("spelled").string(), file.string()});
@@ -576,7 +576,7 @@ TEST_F(SolveCliTest, InterruptStopsWithTwoAndWritesThePathSoFar) {
     const shellnewton::Mesh shell = shellnewton::read_mesh((out / shell_name(k)).string());
     EXPECT_EQ(shell.vertices.rows(), 1089) << k;
   }
-  EXPECT_EQ(snapshot(out).size(), 10u);
+  EXPECT_EQ(snapshot(out).size(), 20u);  // 9 shells as .ply and .vtp, path.pvd, report.json
 }
 
 TEST_F(SolveCliTest, BundledScenesAreValid) {
