@@ -18,6 +18,18 @@ option(SHELLNEWTON_WERROR "Treat build warnings as errors" OFF)
 # turn this off to build binaries for other machines.
 option(SHELLNEWTON_NATIVE "Optimise for the building machine (-march=native)" ON)
 
+# libFuzzer targets for the mesh readers and the scene parser, and nothing
+# else (they need none of the solver libraries): docs/fuzzing.md.
+option(SHELLNEWTON_FUZZ "Build only the libFuzzer targets (clang)" OFF)
+if(SHELLNEWTON_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SHELLNEWTON_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  set(SHELLNEWTON_WARNINGS -Wall -Wextra -Wpedantic -Werror)
+  add_subdirectory(fuzz)
+  return()
+endif()
+
 include(GNUInstallDirs)
 # Relative, so that an installed tree works wherever it is installed.
 set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
@@ -41,6 +53,14 @@ if(SHELLNEWTON_NATIVE)
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
     add_compile_options(-Wno-array-bounds)
   endif()
+endif()
+# AddressSanitizer and UndefinedBehaviorSanitizer for the whole build
+# (scripts/run-checks.sh runs the fast tests with it; suppressions for the
+# libraries we link are in tests/sanitizers/).
+option(SHELLNEWTON_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(SHELLNEWTON_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 # Eigen's heap alignment depends on the instruction set a file is compiled
 # for; fixing it keeps the library's and its users' allocations compatible
@@ -101,7 +121,8 @@ target_link_libraries(shellnewton_lib PRIVATE shellnewton::mumps)
 
 # The command-line tool.
 add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp
-                               src/cli/scene.cpp src/cli/solve_command.cpp)
+                               src/cli/scene.cpp src/cli/solve_command.cpp
+                               src/cli/guarded_solve.cpp)
 set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
 target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -108,6 +108,7 @@ TEST_P(BackendInterface, LimitAndCallbackStopWithTheIterate) {
       EXPECT_EQ(s.hessian_evaluations, 0);
       EXPECT_EQ(s.path_energy, energy_.energy(start_));
     } else {
+      ASSERT_FALSE(GetParam().limit_word.empty());
       EXPECT_NE(s.message.find(GetParam().limit_word), std::string::npos) << s.message;
       EXPECT_NE(x, start_);
       EXPECT_LT(s.path_energy, energy_.energy(start_));

@@ -306,30 +306,25 @@ TEST_F(CliTest, CollapsedDeformedTriangle) {
   expect_bad_input({"path-energy", square, square_bent, temp("collapsed.off")}, "collapsed.off");
 }
 
-TEST_F(CliTest, NearlyCollapsedTriangleIsFiniteOrReportedAsInfinite) {
-  // Triangle 3 (0 4 1) passes validation (twice its area is 1e-11), but its Gram
-  // determinant cancels to 0 in floating point, which makes the membrane term +inf.
+TEST_F(CliTest, NearlyCollapsedTriangleHasAFiniteEnergy) {
+  // Triangle 3 (0 4 1) passes validation (twice its area is 1e-11, well above
+  // round-off): W is finite both ways, huge when the thin triangle is the
+  // undeformed one (its inverse Gram matrix is huge), and the path
+  // energy is K times the sum of the two steps.
   write_file(temp("thin.off"), square_off("0.49999999999 0 0"));
-  const std::vector<std::vector<std::string>> cases = {
-      {"energy", "--undeformed", square, "--deformed", temp("thin.off")},
-      {"energy", "--undeformed", temp("thin.off"), "--deformed", square},
-      {"path-energy", square, temp("thin.off"), square},
-  };
-  for (auto args : cases) {
-    args.push_back("--json");
-    const Result result = run(args);
-    SCOPED_TRACE(args[1] + " " + args[2]);
-    if (result.status == 0) {  // an energy that copes with it must still print a finite number
-      const json out = json::parse(result.out);
-      const char* key = args[0] == "energy" ? "total" : "path_energy";
-      ASSERT_TRUE(out[key].is_number()) << result.out;
-      EXPECT_TRUE(std::isfinite(out[key].get<double>()) && out[key].get<double>() > 0) << result.out;
-    } else {
-      check_bad_input(result, "thin.off");
-      EXPECT_NE(result.err.find("triangle 3"), std::string::npos) << result.err;
-      EXPECT_NE(result.err.find("+inf"), std::string::npos) << result.err;
-    }
+  const json forward = run_json({"energy", "--undeformed", square, "--deformed", temp("thin.off")});
+  const json backward = run_json({"energy", "--undeformed", temp("thin.off"), "--deformed", square});
+  const json path = run_json({"path-energy", square, temp("thin.off"), square});
+  for (const json* out : {&forward, &backward}) {
+    ASSERT_TRUE((*out)["total"].is_number()) << *out;
+    EXPECT_TRUE(std::isfinite((*out)["total"].get<double>())) << *out;
+    EXPECT_GT((*out)["total"].get<double>(), 0.0) << *out;
   }
+  EXPECT_GT(backward["total"].get<double>(), 1e6 * forward["total"].get<double>());
+  ASSERT_TRUE(path["path_energy"].is_number()) << path;
+  EXPECT_NEAR(path["path_energy"].get<double>(),
+              2.0 * (forward["total"].get<double>() + backward["total"].get<double>()),
+              1e-12 * path["path_energy"].get<double>());
 }
 
 }  // namespace

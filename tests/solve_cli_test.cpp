@@ -146,6 +146,10 @@ class SolveCliTest : public shellnewton::test_support::CliFixture {
       EXPECT_NE(result.err.find(mention), std::string::npos) << "'" << mention << "' not in: " << result.err;
   }
 
+  /// Runs a long solve into `out`, sends `signal_number` after iteration 0, and
+  /// checks that it stopped with status 2 and wrote the path so far.
+  void expect_interrupted_by(int signal_number, const fs::path& out) const;
+
   /// A scene file in the test folder.
   fs::path scene(const std::string& name, const std::string& text) const {
     write_file(temp(name), text);
@@ -522,8 +526,15 @@ TEST_F(SolveCliTest, OutputsOfAnEarlierRunSurviveAFailingRun) {
   EXPECT_NE(after.at("report.json"), before.at("report.json"));
 }
 
+// SIGINT (Ctrl-C) and SIGTERM (a batch scheduler's) alike.
 TEST_F(SolveCliTest, InterruptStopsWithTwoAndWritesThePathSoFar) {
-  const fs::path out = temp("out");
+  for (const int signal_number : {SIGINT, SIGTERM}) {
+    SCOPED_TRACE(signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+    expect_interrupted_by(signal_number, temp(std::to_string(signal_number)));
+  }
+}
+
+void SolveCliTest::expect_interrupted_by(int signal_number, const fs::path& out) const {
   int pipe_fds[2];
   ASSERT_EQ(::pipe(pipe_fds), 0);
   const std::vector<std::string> args = {SHELLNEWTON_CLI, "--start", big_plate, "--end", big_plate_rolled,
@@ -535,11 +546,11 @@ TEST_F(SolveCliTest, InterruptStopsWithTwoAndWritesThePathSoFar) {
   const pid_t pid = ::fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
-    // An ignored or blocked SIGINT would be inherited: give the child the default.
-    ::signal(SIGINT, SIG_DFL);
+    // An ignored or blocked signal would be inherited: give the child the default.
+    ::signal(signal_number, SIG_DFL);
     sigset_t set;
     sigemptyset(&set);
-    sigaddset(&set, SIGINT);
+    sigaddset(&set, signal_number);
     ::sigprocmask(SIG_UNBLOCK, &set, nullptr);
     ::dup2(pipe_fds[1], STDERR_FILENO);
     ::close(pipe_fds[0]);
@@ -555,7 +566,7 @@ TEST_F(SolveCliTest, InterruptStopsWithTwoAndWritesThePathSoFar) {
     err.append(buffer, static_cast<std::size_t>(n));
     if (!sent && err.find("\niteration 0:") != std::string::npos &&
         err.find('\n', err.find("\niteration 0:") + 1) != std::string::npos) {
-      sent = ::kill(pid, SIGINT) == 0;
+      sent = ::kill(pid, signal_number) == 0;
     }
   }
   ::close(pipe_fds[0]);
@@ -568,6 +579,9 @@ TEST_F(SolveCliTest, InterruptStopsWithTwoAndWritesThePathSoFar) {
 
   const json r = report(out);
   EXPECT_EQ(r["status"], "interrupted");
+  EXPECT_NE(r["message"].get<std::string>().find(signal_number == SIGINT ? "(SIGINT)" : "(SIGTERM)"),
+            std::string::npos)
+      << r["message"];
   EXPECT_EQ(r["converged"], false);
   EXPECT_LT(r["iterations"].get<int>(), 30);
   EXPECT_EQ(r["history"].size(), r["iterations"].get<std::size_t>() + 1);
@@ -606,6 +620,71 @@ TEST_F(SolveCliTest, BundledScenesAreValid) {
     }
   }
   EXPECT_GE(found, 5);
+}
+
+// A failing rename halfway through replacing an earlier output (a directory
+// stands where the new path's shell_004.ply goes) leaves the earlier files
+// as they were, and no temporaries or backups.
+TEST_F(SolveCliTest, AFailingRenameLeavesTheEarlierOutputIntact) {
+  const fs::path out = temp("out");
+  ASSERT_EQ(solve(plate, plate_rolled, 3, out, {"--quiet"}).status, 0);
+  const auto before = snapshot(out);
+  fs::create_directories(out / "shell_004.ply" / "inside");
+  const Result result = solve(plate, plate_rolled, 4, out, {"--quiet"});
+  check_bad_input(result, {"shell_004.ply", "cannot replace the file", "earlier files are left as they were"});
+  auto after = snapshot(out);
+  EXPECT_EQ(after.erase("shell_004.ply"), 1u);
+  EXPECT_EQ(after, before);
+  EXPECT_TRUE(fs::is_directory(out / "shell_004.ply" / "inside"));
+}
+
+// An internal error (as a failing factorisation library throws) or an
+// allocation failure during the solve, injected at iteration 2 through the
+// test hook: exit status 3, one line, and the best valid path held written
+// with a report whose status is error.
+TEST_F(SolveCliTest, AFaultDuringTheSolveWritesTheBestPathAndExitsWithThree) {
+  struct Case {
+    std::string backend, fault, expected_message;
+    bool writes_the_iterate;  // else the start: ipopt keeps its iterate to itself
+  };
+  const std::vector<Case> cases = {
+      {"newton", "internal", "injected internal error at iteration 2", true},
+      {"newton", "bad_alloc", "out of memory during the solve", true},
+      {"newton-cg", "internal", "injected internal error", true},
+      {"kinsol", "bad_alloc", "out of memory", true},
+      {"ipopt", "internal", "injected internal error", false},
+      {"lbfgs", "bad_alloc", "out of memory", true},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.backend + " " + c.fault);
+    const fs::path out = temp(c.backend + "_" + c.fault);
+    ASSERT_EQ(::setenv("SHELLNEWTON_INJECT_FAULT", (c.fault + ":2").c_str(), 1), 0);
+    const Result result = solve(plate, plate_rolled, 3, out, {"--quiet", "--backend", c.backend, "--gtol", "1e-12"});
+    ::unsetenv("SHELLNEWTON_INJECT_FAULT");
+    EXPECT_EQ(result.status, 3) << result.err;
+    EXPECT_EQ(result.out, "");
+    EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
+    EXPECT_EQ(result.err.rfind("shellnewton: internal error: ", 0), 0u) << result.err;
+    EXPECT_NE(result.err.find(c.expected_message), std::string::npos) << result.err;
+    EXPECT_NE(result.err.find("written to " + out.string()), std::string::npos) << result.err;
+    const json r = report(out);
+    EXPECT_EQ(r["status"], "error");
+    EXPECT_EQ(r["converged"], false);
+    EXPECT_NE(r["message"].get<std::string>().find(c.expected_message), std::string::npos) << r["message"];
+    EXPECT_EQ(r["iterations"], 2);
+    ASSERT_EQ(r["history"].size(), 3u);
+    const double start_energy = r["history"][0]["path_energy"].get<double>();
+    EXPECT_TRUE(std::isfinite(r["path_energy"].get<double>()));
+    const double written = c.writes_the_iterate ? r["history"][2]["path_energy"].get<double>() : start_energy;
+    EXPECT_NEAR(r["path_energy"].get<double>(), written, 1e-12 * start_energy);
+    EXPECT_NE(r["message"].get<std::string>().find(c.writes_the_iterate ? "the iterate" : "the start"),
+              std::string::npos)
+        << r["message"];
+    double sum_of_steps = 0.0;
+    for (const auto& step : r["step_energies"]) sum_of_steps += step.get<double>();
+    EXPECT_NEAR(r["path_energy"].get<double>(), 3 * sum_of_steps, 1e-12 * start_energy);
+    for (int k = 0; k <= 3; ++k) EXPECT_NO_THROW(shellnewton::read_mesh((out / shell_name(k)).string())) << k;
+  }
 }
 
 TEST_F(SolveCliTest, HelpListsSolve) {

@@ -334,9 +334,9 @@ struct BackendCase {
   std::string label;  // in test names
   Backend backend = Backend::kNewton;
   KinsolLinearSolver variant = KinsolLinearSolver::kDirect;
-  // A word in the message of a converged solve, and of one stopped by the
-  // iteration limit (empty: none asked for).
-  std::string converged_word, limit_word;
+  // Words in the message of a converged solve, and of one stopped by the
+  // iteration limit (those of newton, newton-cg, dfp and lbfgs by default).
+  std::string converged_word = "<= tolerance", limit_word = "stopped after";
   // E never increases (kinsol iterates on ∇E = 0 and Ipopt's filter line
   // search accepts increases: neither is a descent method).
   bool monotone = true;
@@ -446,6 +446,7 @@ inline void expect_agrees_with_newton(const BackendCase& c, PathEnergy& e, const
   EXPECT_EQ(s.backend, c.backend);
   EXPECT_LE(s.gradient_norm, o.gradient_tolerance);
   EXPECT_EQ(s.gradient_tolerance, o.gradient_tolerance);
+  ASSERT_FALSE(c.converged_word.empty());
   EXPECT_NE(s.message.find(c.converged_word), std::string::npos) << s.message;
   EXPECT_TRUE(counts_consistent(s, e.steps() - 1, c.variant));
   EXPECT_TRUE(holds_the_end_state(s, e, x));

@@ -64,11 +64,13 @@ void prepare_output_directory(const std::string& directory);
 /// Writes the path with unknowns `x` into `directory` (which must exist):
 /// shell_file_name(k, K) for k = 0..K with path_face_properties, and
 /// report.json (solve_report). All files are first written under temporary
-/// names in `directory` and only then renamed, so a failure leaves the files
-/// of an earlier run in place (and no temporaries). Shell files of an earlier
-/// run that are not part of this path (shell_<digits>.ply with another name)
-/// are removed once the new files are in place. Throws InputError when a file
-/// cannot be written or renamed.
+/// names in `directory`; then the files they replace, and the shell files of
+/// an earlier run that are not part of this path (shell_<digits>.ply with
+/// another name), are moved aside, the new files renamed into place (the
+/// report last) and the old ones removed. A failure at any point, a failing
+/// rename included, restores the earlier run's files (and leaves no
+/// temporaries). Throws InputError when a file cannot be written or renamed,
+/// or an earlier file moved aside cannot be removed.
 void write_solve_output(const std::string& directory, const PathEnergy& energy, const SolverSummary& summary,
                         const Eigen::VectorXd& x, const RunDescription& run = {});
 

@@ -65,6 +65,8 @@ struct SolverOptions {
   double gradient_tolerance = -1.0;
   int max_iterations = 200;
   int threads = 0;  ///< 0: OpenMP's default
+  /// At most this many threads: far more makes OpenMP fail to start them (a crash).
+  static constexpr int kMaxThreads = 1024;
 
   // Backend-specific options (ignored by the other backends).
   KinsolLinearSolver kinsol_linear_solver = KinsolLinearSolver::kDirect;  ///< kinsol

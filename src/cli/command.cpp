@@ -31,8 +31,10 @@ Shells read_shells(const std::vector<std::string>& paths) {
     meshes.push_back(read_mesh(path));
     const Mesh& mesh = meshes.back();
     validate_shell(mesh, path);
+    // Every file's own faces first, so that a broken file is named with its own defect.
+    Topology topology = build_topology(mesh.faces, static_cast<int>(mesh.vertices.rows()), path);
     if (meshes.size() == 1)
-      shells.topology = build_topology(mesh.faces, static_cast<int>(mesh.vertices.rows()), path);
+      shells.topology = std::move(topology);
     else
       check_same_connectivity(meshes.front(), paths.front(), mesh, path);
   }
@@ -54,7 +56,14 @@ EnergyTerms checked_energy(const Shells& shells, const Material& material, std::
   if (std::isfinite(terms.membrane) && std::isfinite(terms.bending) && std::isfinite(terms.total(material.eta)))
     return terms;
 
-  // +inf: only now recompute with the per-face quantities, to name the triangle.
+  // +inf: the parameters, when W is finite with unit ones.
+  if (std::isfinite(terms.membrane) && std::isfinite(terms.bending))
+    throw InputError("eta = " + format_number(material.eta) + " is too large: eta W_bend overflows to +inf in " + pair);
+  const EnergyTerms unit = deformation_energy(shells.topology, Material{}, a, b);
+  if (std::isfinite(unit.membrane) && std::isfinite(unit.bending))
+    throw InputError("lambda = " + format_number(material.lambda) + ", mu = " + format_number(material.mu) +
+                     " are too large: the energy " + pair + " overflows to +inf (it is finite with lambda = mu = 1)");
+  // Only now recompute with the per-face quantities, to name the triangle.
   const std::string infinite = ": the energy " + pair + " is +inf";
   FaceQuantities own;  // W[A, A] is infinite exactly where A itself degenerates
   deformation_energy(shells.topology, material, a, a, &own);

@@ -6,12 +6,16 @@
 #include <csignal>
 #include <cstdio>
 #include <iostream>
+#include <limits>
 #include <memory>
+#include <new>
+#include <optional>
 #include <shellnewton/errors.h>
 #include <shellnewton/output.h>
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
 
+#include "cli/guarded_solve.h"
 #include "cli/scene.h"
 
 namespace shellnewton::cli {
@@ -33,15 +37,17 @@ std::string seconds_text(double seconds) {
   return text;
 }
 
-// SIGINT asks the solver to stop (through the progress callback), so that the
-// best path so far is still written.
+// SIGINT (Ctrl-C) and SIGTERM (what batch schedulers send before they kill
+// a job) ask the solver to stop (through the progress callback), so that the
+// best path so far is still written. Holds the signal's number, 0 for none.
 volatile std::sig_atomic_t interrupt_requested = 0;
 
-void on_interrupt(int) { interrupt_requested = 1; }
+void on_interrupt(int signal) { interrupt_requested = signal; }
 
-/// Catches SIGINT for its lifetime, then restores the previous action. The
-/// action resets itself when it fires, so a second Ctrl-C ends the process at
-/// once. A SIGINT that is ignored (a background job) stays ignored.
+/// Catches SIGINT and SIGTERM for its lifetime, then restores the previous
+/// actions. Each action resets itself when it fires, so a second signal of
+/// the same kind ends the process at once. A signal that is ignored (SIGINT
+/// in a background job) stays ignored.
 class InterruptHandler {
  public:
   InterruptHandler() {
@@ -50,18 +56,24 @@ class InterruptHandler {
     action.sa_handler = on_interrupt;
     sigemptyset(&action.sa_mask);
     action.sa_flags = SA_RESETHAND;
-    if (sigaction(SIGINT, nullptr, &previous_) == 0 && previous_.sa_handler != SIG_IGN)
-      installed_ = sigaction(SIGINT, &action, nullptr) == 0;
+    for (Caught& caught : caught_)
+      if (sigaction(caught.signal, nullptr, &caught.previous) == 0 && caught.previous.sa_handler != SIG_IGN)
+        caught.installed = sigaction(caught.signal, &action, nullptr) == 0;
   }
   InterruptHandler(const InterruptHandler&) = delete;
   InterruptHandler& operator=(const InterruptHandler&) = delete;
   ~InterruptHandler() {
-    if (installed_) sigaction(SIGINT, &previous_, nullptr);
+    for (Caught& caught : caught_)
+      if (caught.installed) sigaction(caught.signal, &caught.previous, nullptr);
   }
 
  private:
-  struct sigaction previous_ {};
-  bool installed_ = false;
+  struct Caught {
+    int signal;
+    struct sigaction previous {};
+    bool installed = false;
+  };
+  Caught caught_[2] = {{SIGINT}, {SIGTERM}};
 };
 
 bool given_on_command_line(const CLI::App& app, const std::string& name) {
@@ -105,8 +117,11 @@ SolverOptions checked_options(SolveSettings& settings) {
   require(settings.levels >= 1, "levels", "must be >= 1 (1: no cascade)");
   require(settings.levels == 1, "levels", "the multilevel cascade is not available in this build");
   require(!std::isnan(settings.gtol), "gtol", "must be a number (negative: the paper's criterion)");
+  require(std::isfinite(settings.gtol), "gtol", "must be finite (negative: the paper's criterion)");
   require(settings.max_iter >= 0, "max-iter", "must be >= 0");
   require(settings.threads >= 0, "threads", "must be >= 1 (or 0 for OpenMP's default)");
+  require(settings.threads <= SolverOptions::kMaxThreads, "threads",
+          "must be at most " + std::to_string(SolverOptions::kMaxThreads));
   require(std::isfinite(settings.start_scale) && settings.start_scale > 0, "start-scale", "must be finite and > 0");
   require(std::isfinite(settings.end_scale) && settings.end_scale > 0, "end-scale", "must be finite and > 0");
   require(!settings.out.empty(), "out", "the output directory name is empty");
@@ -178,6 +193,21 @@ std::vector<int> read_fixed(const SolveSettings& settings, int num_vertices) {
   }
 }
 
+/// The K + 1 shells' coordinates must be indexable by int (Eigen's sparse
+/// matrices of the path use int indices).
+void check_path_size(SolveSettings& settings, int num_vertices) {
+  const long long coordinates = 3LL * num_vertices * (static_cast<long long>(settings.steps) + 1);
+  if (coordinates > std::numeric_limits<int>::max())
+    throw InputError(describe_setting(settings, "steps") + ": " + std::to_string(settings.steps + 1LL) + " shells of " +
+                     std::to_string(num_vertices) + " vertices are too many (" + std::to_string(coordinates) +
+                     " coordinates; at most " + std::to_string(std::numeric_limits<int>::max()) + ")");
+}
+
+std::string describe_material(const Material& material) {
+  return "lambda = " + format_number(material.lambda) + ", mu = " + format_number(material.mu) +
+         ", eta = " + format_number(material.eta);
+}
+
 /// The linear interpolation must have finite energy for the solver to start.
 void check_start_path(const PathEnergy& energy, const Eigen::VectorXd& x, const Shells& shells) {
   std::vector<EnergyTerms> steps;
@@ -185,6 +215,11 @@ void check_start_path(const PathEnergy& energy, const Eigen::VectorXd& x, const 
   if (energy.steps() == 1) checked_energy(shells, energy.material(), 0, 1);  // names the triangle
   const std::string path = "the start path (the linear interpolation of " + shells.names[0] + " and " +
                            shells.names[1] + " in " + std::to_string(energy.steps()) + " steps)";
+  const PathEnergy unit(energy.topology(), shells.vertices[0], shells.vertices[1], energy.steps(), Material{},
+                        energy.fixed_vertices());
+  if (std::isfinite(unit.energy(x)))
+    throw InputError(describe_material(energy.material()) + ": the energy of " + path +
+                     " overflows to +inf (it is finite with lambda = mu = 1, eta = 1e-3): the parameters are too large");
   for (std::size_t k = 0; k < steps.size(); ++k)
     if (!std::isfinite(steps[k].total(energy.material().eta)))
       throw InputError(path + " has a collapsed triangle in shell " + std::to_string(k + 1) +
@@ -235,11 +270,25 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
   if (!settings.quiet) note_unused_settings(settings, app, options.backend);
   Shells shells = read_end_shells(settings);
   const std::vector<int> fixed = read_fixed(settings, shells.topology.num_vertices);
-  PathEnergy energy(shells.topology, shells.vertices[0], shells.vertices[1], settings.steps, settings.material, fixed);
+  check_path_size(settings, shells.topology.num_vertices);
+  std::optional<PathEnergy> energy_storage;
+  Eigen::VectorXd x;
+  try {
+    energy_storage.emplace(shells.topology, shells.vertices[0], shells.vertices[1], settings.steps, settings.material,
+                           fixed);
+    x = energy_storage->linear_interpolation();
+  } catch (const std::bad_alloc&) {
+    throw InputError(describe_setting(settings, "steps") + ": the path of " + std::to_string(settings.steps + 1) +
+                     " shells of " + std::to_string(shells.topology.num_vertices) + " vertices does not fit in memory");
+  }
+  PathEnergy& energy = *energy_storage;
   if (settings.threads > 0) energy.set_threads(settings.threads);
-  Eigen::VectorXd x = energy.linear_interpolation();
   check_start_path(energy, x, shells);
-  prepare_output_directory(settings.out);  // last: bad input leaves no directory behind
+  try {
+    prepare_output_directory(settings.out);  // last: bad input leaves no directory behind
+  } catch (const InputError& e) {
+    throw InputError(scene_prefix(settings, "out", true) + e.what());
+  }
 
   if (!settings.quiet)
     std::cerr << "solving: " << energy.num_vertices() << " vertices, " << energy.topology().num_faces() << " faces, "
@@ -253,7 +302,10 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
 
   // Until the output is written: a Ctrl-C while writing must not leave half of it.
   InterruptHandler interrupt;
-  const SolverSummary summary = solve(energy, options, x);
+  GuardedSolve solved = guarded_solve(energy, options, x);
+  SolverSummary& summary = solved.summary;
+  if (summary.status == Status::kInterrupted && interrupt_requested != 0)
+    summary.message += interrupt_requested == SIGTERM ? " (SIGTERM)" : " (SIGINT)";
   RunDescription run;
   run.start = settings.start;
   run.end = settings.end;
@@ -264,6 +316,8 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
   run.wall_seconds = seconds_since(started);
   if (summary.status == Status::kInterrupted && !quiet) std::cerr << "interrupted: writing the path so far\n";
   write_solve_output(settings.out, energy, summary, x, run);
+  if (!solved.failure.empty())  // exit status 3, after the path is safe
+    throw InternalError(solved.failure + "; the best valid path held is written to " + settings.out);
   if (!quiet) print_summary(settings, energy, summary, run.wall_seconds);
   return summary.converged() ? 0 : exit_solver_stopped;
 }

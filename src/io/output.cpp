@@ -137,33 +137,88 @@ void write_text(const fs::path& path, const std::string& text) {
   if (!file) fail(path.string(), "error while writing the file");
 }
 
-/// Files written under temporary names, removed unless they were renamed.
-class PendingFiles {
+/// Replaces files of one folder all together. New files are written under
+/// temporary names (add); commit() moves the files they replace and the stale
+/// ones aside under backup names (report.json first), renames the new files
+/// into place (report.json last), and only then removes the backups. When a
+/// rename fails, what was done is undone, so the folder holds either every
+/// earlier file or every new one, and a report.json always belongs to the
+/// shells beside it. Temporaries that were not committed are removed.
+class FileSwap {
  public:
-  PendingFiles() = default;
-  PendingFiles(const PendingFiles&) = delete;
-  PendingFiles& operator=(const PendingFiles&) = delete;
-  ~PendingFiles() {
-    std::error_code ignored;
+  FileSwap() = default;
+  FileSwap(const FileSwap&) = delete;
+  FileSwap& operator=(const FileSwap&) = delete;
+  ~FileSwap() {
+    std::error_code ignored;  // cleaning up after a failure that is being reported
     for (const auto& file : files_) fs::remove(file.first, ignored);
   }
   /// The temporary name for `target`, registered for removal before anything is written to it.
   fs::path add(const fs::path& target) {
-    fs::path temporary = target.parent_path() / ("." + target.filename().string() + temporary_suffix());
-    files_.emplace_back(temporary, target);
-    return temporary;
+    files_.emplace_back(sibling(target, temporary_suffix()), target);
+    return files_.back().first;
   }
-  void rename_all() {
+  /// `path` is to be gone after commit().
+  void remove_on_commit(const fs::path& path) { stale_.push_back(path); }
+
+  void commit() {
+    std::vector<fs::path> aside;  // the new files' targets and the stale files, in the order of moving aside
+    for (auto file = files_.rbegin(); file != files_.rend(); ++file) aside.push_back(file->second);
+    aside.insert(aside.end(), stale_.begin(), stale_.end());
+    for (const fs::path& path : aside) {
+      std::error_code ec;
+      const fs::file_status status = fs::symlink_status(path, ec);
+      // A directory in the way is not moved: renaming the new file onto it fails below.
+      if (!fs::is_regular_file(status) && !fs::is_symlink(status)) continue;
+      const fs::path backup = sibling(path, ".old" + temporary_suffix());
+      fs::rename(path, backup, ec);
+      if (ec) roll_back(path, "cannot move the earlier file aside: " + ec.message());
+      backups_.emplace_back(path, backup);
+    }
     for (const auto& [temporary, target] : files_) {
       std::error_code ec;
       fs::rename(temporary, target, ec);
-      if (ec) fail(target.string(), "cannot replace the file: " + ec.message());
+      if (ec) roll_back(target, "cannot replace the file: " + ec.message());
+      placed_.push_back(target);
     }
     files_.clear();
+    std::string unremoved;
+    for (const auto& backup : backups_) {
+      std::error_code ec;
+      fs::remove(backup.second, ec);
+      if (ec) unremoved += (unremoved.empty() ? "" : ", ") + backup.second.string() + " (" + ec.message() + ")";
+    }
+    if (!unremoved.empty())
+      throw InputError("the output is complete, but earlier files moved aside could not be removed: " + unremoved);
   }
 
  private:
-  std::vector<std::pair<fs::path, fs::path>> files_;
+  static fs::path sibling(const fs::path& path, const std::string& suffix) {
+    return path.parent_path() / ("." + path.filename().string() + suffix);
+  }
+
+  /// Undoes commit() so far and fails with `path` and `reason` (and whatever could not be undone).
+  [[noreturn]] void roll_back(const fs::path& path, const std::string& reason) {
+    std::string unrestored;
+    for (const fs::path& target : placed_) {
+      std::error_code ec;
+      fs::remove(target, ec);
+      if (ec) unrestored += "; cannot remove the new " + target.string() + ": " + ec.message();
+    }
+    for (const auto& [original, backup] : backups_) {
+      std::error_code ec;
+      fs::rename(backup, original, ec);
+      if (ec) unrestored += "; cannot restore " + original.string() + " (kept as " + backup.string() + "): " + ec.message();
+    }
+    placed_.clear();
+    backups_.clear();
+    fail(path.string(), reason + (unrestored.empty() ? " (the earlier files are left as they were)" : unrestored));
+  }
+
+  std::vector<std::pair<fs::path, fs::path>> files_;    // (temporary, target)
+  std::vector<fs::path> stale_;
+  std::vector<std::pair<fs::path, fs::path>> backups_;  // (original, backup)
+  std::vector<fs::path> placed_;
 };
 
 }  // namespace
@@ -247,25 +302,24 @@ void write_solve_output(const std::string& directory, const PathEnergy& energy, 
   const fs::path dir(directory);
   const int steps = energy.steps();
   std::set<std::string> names;
-  PendingFiles pending;
+  FileSwap swap;
   Mesh mesh;
   mesh.faces = energy.topology().faces;
   for (int k = 0; k <= steps; ++k) {
     names.insert(shell_file_name(k, steps));
     mesh.vertices = shells[static_cast<std::size_t>(k)];
-    write_ply(pending.add(dir / shell_file_name(k, steps)).string(), mesh, properties[static_cast<std::size_t>(k)]);
+    write_ply(swap.add(dir / shell_file_name(k, steps)).string(), mesh, properties[static_cast<std::size_t>(k)]);
   }
-  write_text(pending.add(dir / kReportName), report);  // renamed last: a new report means new shells
-  pending.rename_all();
+  write_text(swap.add(dir / kReportName), report);  // renamed last: a new report means new shells
 
   // Shells of an earlier, longer path would read as part of this one.
-  std::vector<fs::path> stale;
   std::error_code ec;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
-    if (is_shell_file_name(name) && !names.count(name)) stale.push_back(it->path());
+    if (is_shell_file_name(name) && !names.count(name)) swap.remove_on_commit(it->path());
   }
-  for (const fs::path& path : stale) fs::remove(path, ec);
+  if (ec) fail(directory, "cannot list the output directory: " + ec.message());
+  swap.commit();
 }
 
 }  // namespace shellnewton

@@ -29,6 +29,16 @@ void validate_shell(const Mesh& mesh, const std::string& name) {
     if (!mesh.vertices.row(v).allFinite())
       fail(name, "vertex " + std::to_string(v) + " has a non-finite coordinate " + row_string(mesh.vertices.row(v)));
 
+  // The kernels take fourth powers of lengths (Gram determinants): far from
+  // unit size they overflow or underflow, and W would be +inf or NaN.
+  constexpr double kLargest = 1e50, kSmallestExtent = 1e-50;
+  const double largest = mesh.vertices.cwiseAbs().maxCoeff();
+  if (largest > kLargest) {
+    std::ostringstream reason;
+    reason << "coordinates too large: |x| up to " << largest << " (at most 1e50)";
+    fail(name, reason.str());
+  }
+
   // Relative to the longest edge, so that the rule does not depend on the scale.
   constexpr double kDegenerate = 1e-12;
   for (Eigen::Index f = 0; f < mesh.faces.rows(); ++f) {
@@ -51,6 +61,13 @@ void validate_shell(const Mesh& mesh, const std::string& name) {
              << ", is at most 1e-12 times its longest edge squared, " << longest_squared;
       fail(name, reason.str());
     }
+  }
+  // After the faces: a mesh shrunk to a point has degenerate faces, named above.
+  const double extent = (mesh.vertices.colwise().maxCoeff() - mesh.vertices.colwise().minCoeff()).maxCoeff();
+  if (extent < kSmallestExtent) {
+    std::ostringstream reason;
+    reason << "the mesh is too small: it spans " << extent << " (at least 1e-50)";
+    fail(name, reason.str());
   }
   // A vertex in no face has no energy: its unknowns would make the Hessian singular.
   std::vector<bool> used(num_vertices, false);

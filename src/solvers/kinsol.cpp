@@ -603,18 +603,16 @@ void KinsolMinimizer::finish_stationary() {
 
 // The number of negative eigenvalues of H + δI (the saddle's index) by one
 // LDLᵀ, where a ladder of Cholesky shifts would only bracket the smallest.
+// A failing MUMPS throws InternalError, which solve() passes on (x_ holds
+// the stationary point).
 std::string KinsolMinimizer::saddle_index(double delta) {
-  try {
-    return monitor_.linear_algebra([&] {
-      if (!ldlt_analysed_) ldlt_.analyze(hessian_);
-      ldlt_analysed_ = true;
-      monitor_.count_factorization();
-      if (!ldlt_.factorize(hessian_, delta)) return std::string("it is singular (a zero pivot in its LDL^T)");
-      return "its LDL^T has " + std::to_string(ldlt_.negative_pivots()) + " negative pivots (eigenvalues)";
-    });
-  } catch (const std::exception& e) {
-    return std::string("its inertia is unknown: ") + e.what();
-  }
+  return monitor_.linear_algebra([&] {
+    if (!ldlt_analysed_) ldlt_.analyze(hessian_);
+    ldlt_analysed_ = true;
+    monitor_.count_factorization();
+    if (!ldlt_.factorize(hessian_, delta)) return std::string("it is singular (a zero pivot in its LDL^T)");
+    return "its LDL^T has " + std::to_string(ldlt_.negative_pivots()) + " negative pivots (eigenvalues)";
+  });
 }
 
 }  // namespace

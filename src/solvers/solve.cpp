@@ -72,6 +72,8 @@ std::string SolverOptions::validate() const {
   if (std::isnan(gradient_tolerance)) return "invalid gradient tolerance: NaN";
   if (max_iterations < 0) return "invalid max iterations " + std::to_string(max_iterations) + ": must be >= 0";
   if (threads < 0) return "invalid threads " + std::to_string(threads) + ": must be >= 1 (or 0 for the default)";
+  if (threads > kMaxThreads)
+    return "invalid threads " + std::to_string(threads) + ": must be at most " + std::to_string(kMaxThreads);
   if (memory < 0) return "invalid memory " + std::to_string(memory) + ": must be >= 1 (or 0 for the default)";
   if (!(wolfe_c1 > 0 && wolfe_c1 < wolfe_c2 && wolfe_c2 < 1))
     return "invalid strong Wolfe constants c1 = " + std::to_string(wolfe_c1) + ", c2 = " + std::to_string(wolfe_c2) +
