@@ -20,16 +20,22 @@ SHELLNEWTON_PACKAGES=(
   python3-numpy python3-matplotlib python3-sympy
 )
 
+# What scripts/run-checks.sh adds: clang and its libFuzzer runtime (a
+# "recommends" of clang, so not installed with it here).
+SHELLNEWTON_CHECK_PACKAGES=(clang libclang-rt-14-dev)
+
 # Asks dpkg first, so that nothing touches the network when all is there.
+# Installs SHELLNEWTON_PACKAGES, or the packages given.
 install_packages() {
-  local missing=() package
-  for package in "${SHELLNEWTON_PACKAGES[@]}"; do
+  local missing=() package wanted=("$@")
+  ((${#wanted[@]})) || wanted=("${SHELLNEWTON_PACKAGES[@]}")
+  for package in "${wanted[@]}"; do
     if [[ "$(dpkg-query -W -f='${db:Status-Status}' "$package" 2>/dev/null)" != installed ]]; then
       missing+=("$package")
     fi
   done
   if ((${#missing[@]} == 0)); then
-    echo "setup: all ${#SHELLNEWTON_PACKAGES[@]} packages are installed"
+    echo "setup: all ${#wanted[@]} packages are installed"
     return 0
   fi
   echo "setup: installing ${missing[*]}"
