@@ -66,11 +66,13 @@ void prepare_output_directory(const std::string& directory);
 /// report.json (solve_report), and the same shells as a ParaView time series:
 /// shell_<k>.vtp (VTK XML PolyData, the face properties as cell data) listed
 /// in path.pvd with the times k/K. All files are first written under temporary
-/// names in `directory` and only then renamed, so a failure leaves the files
-/// of an earlier run in place (and no temporaries). Shell files of an earlier
-/// run that are not part of this path (shell_<digits>.ply or .vtp with another name)
-/// are removed once the new files are in place. Throws InputError when a file
-/// cannot be written or renamed.
+/// names in `directory`; then the files they replace, and the shell files of
+/// an earlier run that are not part of this path (shell_<digits>.ply or .vtp
+/// with another name), are moved aside, the new files renamed into place (the
+/// report last) and the old ones removed. A failure at any point, a failing
+/// rename included, restores the earlier run's files (and leaves no
+/// temporaries). Throws InputError when a file cannot be written or renamed,
+/// or an earlier file moved aside cannot be removed.
 void write_solve_output(const std::string& directory, const PathEnergy& energy, const SolverSummary& summary,
                         const Eigen::VectorXd& x, const RunDescription& run = {});
 
