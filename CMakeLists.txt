@@ -76,7 +76,15 @@ add_library(shellnewton_lib SHARED
   src/solvers/quasi_newton.cpp
   src/solvers/solve.cpp
   src/io/output.cpp
+  src/multilevel/simultaneous_quadrics.cpp
+  src/multilevel/hierarchy.cpp
+  src/multilevel/prolongation.cpp
+  src/multilevel/write_levels.cpp
 )
+# OpenMesh's VectorT leaves its coordinates uninitialised by design, and GCC
+# reports that as maybe-uninitialized where the decimater's properties grow.
+set_source_files_properties(src/multilevel/hierarchy.cpp src/multilevel/simultaneous_quadrics.cpp
+                            PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
 add_library(shellnewton::shellnewton ALIAS shellnewton_lib)
 set_target_properties(shellnewton_lib PROPERTIES OUTPUT_NAME shellnewton EXPORT_NAME shellnewton)
 target_include_directories(shellnewton_lib

@@ -5,7 +5,9 @@
 /// the same connectivity; a coarse path is carried to the next finer level by
 /// nodal interpolation of the re-inserted vertices (prolongation).
 
+#include <shellnewton/energy.h>
 #include <shellnewton/mesh.h>
+#include <string>
 #include <vector>
 
 namespace shellnewton {
@@ -18,6 +20,8 @@ struct DecimationOptions {
   /// Weight of the local deformation energy density in the collapse cost
   /// (0: plain quadrics of both shapes): strongly deforming regions stay fine.
   double deformation_weight = 0.0;
+  /// The material whose energy density deformation_weight weighs.
+  Material material;
 
   /// Empty when valid, else the first invalid option in one line.
   std::string validate() const;
@@ -71,5 +75,21 @@ class Hierarchy {
   std::vector<Collapse> collapses_;
   std::vector<int> level_collapse_end_;  ///< collapses_[0 .. end_l) take the finest level to level l
 };
+
+/// Writes every level of `hierarchy` into `directory` (created if missing),
+/// coarsest first: level_<l>_start.ply, level_<l>_end.ply and
+/// level_<l>_fixed.txt (the level's fixed vertices, one a line, readable by
+/// read_vertex_indices), l = 0 .. num_levels()−1. Throws InputError when a
+/// file cannot be written.
+void write_levels(const Hierarchy& hierarchy, const std::string& directory);
+
+/// The number of levels `--levels auto` uses: as many as keep the coarsest
+/// level at no fewer than kAutomaticCoarsestFreeVertices free (not fixed)
+/// vertices, with `reduction` between levels, i.e.
+/// L = 1 + floor(log(free / kAutomaticCoarsestFreeVertices) / log(1 / reduction)), at least 1.
+/// Below a few hundred vertices a level no longer resolves the shape, and its
+/// solve costs next to nothing, so coarser levels would not pay.
+int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double reduction = 0.3);
+inline constexpr int kAutomaticCoarsestFreeVertices = 300;
 
 }  // namespace shellnewton

@@ -1,0 +1,144 @@
+// Hierarchy::prolongate: the vertices that level l+1 has and level l lacks
+// are re-inserted in the reverse order of their collapses, so that the
+// one-ring each one had when it was removed is already placed; each follows
+// the best affine map of that ring from the level's start shell to the
+// current shell (exact for affine, hence rigid, images of the start shell).
+
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <shellnewton/errors.h>
+#include <shellnewton/multilevel.h>
+
+namespace shellnewton {
+namespace {
+
+/// Below this ratio of singular values (smallest to largest) the ring counts
+/// as flat in that direction: the least-squares map there would amplify
+/// round-off by more than 1/kFlatRatio.
+constexpr double kFlatRatio = 1e-3;
+
+bool spans_three_dimensions(const Eigen::JacobiSVD<Eigen::MatrixX3d>& svd) {
+  return svd.singularValues()(2) > kFlatRatio * svd.singularValues()(0);
+}
+
+Eigen::MatrixX3d centred(const Eigen::MatrixX3d& points) { return points.rowwise() - points.colwise().mean(); }
+
+/// Where `x_start` goes under the map that best takes the points
+/// `ring_start` (m by 3) to `ring_now`: least-squares affine where they span
+/// three dimensions; for flat ones, the affine map of their plane, extended
+/// along the normal by the image normal scaled by the root of the area change
+/// (a rotation for a rigid motion); for collinear ones, the mean translation.
+Eigen::Vector3d follow_ring(const Eigen::MatrixX3d& ring_start, const Eigen::MatrixX3d& ring_now,
+                            const Eigen::Vector3d& x_start) {
+  const Eigen::Vector3d centre_start = ring_start.colwise().mean().transpose();
+  const Eigen::Vector3d centre_now = ring_now.colwise().mean().transpose();
+  const Eigen::MatrixX3d p_now = centred(ring_now);
+  const Eigen::JacobiSVD<Eigen::MatrixX3d> svd(centred(ring_start), Eigen::ComputeThinU | Eigen::ComputeFullV);
+  const Eigen::Vector3d sigma = svd.singularValues();
+  const Eigen::Vector3d offset = x_start - centre_start;
+  if (!(sigma(1) > kFlatRatio * sigma(0))) return centre_now + offset;
+
+  const int rank = spans_three_dimensions(svd) ? 3 : 2;
+  // A = P_nowᵀ U Σ⁻¹ Vᵀ on the spanned directions.
+  Eigen::Matrix3d map = Eigen::Matrix3d::Zero();
+  for (int i = 0; i < rank; ++i)
+    map += (p_now.transpose() * svd.matrixU().col(i) / sigma(i)) * svd.matrixV().col(i).transpose();
+  if (rank == 2) {
+    const Eigen::Vector3d v0 = svd.matrixV().col(0), v1 = svd.matrixV().col(1);
+    const Eigen::Vector3d image_normal = (map * v0).cross(map * v1);
+    const double area_change = image_normal.norm();
+    if (area_change > 0.0) map += (image_normal / std::sqrt(area_change)) * v0.cross(v1).transpose();
+  }
+  return centre_now + map * offset;
+}
+
+}  // namespace
+
+std::vector<Vertices> Hierarchy::prolongate(int l, const std::vector<Vertices>& coarse_shells) const {
+  if (l < 0 || l + 1 >= num_levels())
+    throw InputError("prolongation: level " + std::to_string(l) + " has no finer level (the hierarchy has " +
+                     std::to_string(num_levels()) + " levels)");
+  if (coarse_shells.size() < 2)
+    throw InputError("prolongation: a path needs at least 2 shells, got " + std::to_string(coarse_shells.size()));
+  const Level& coarse = level(l);
+  const Level& fine = level(l + 1);
+  const int n_coarse = coarse.topology.num_vertices, n_fine = fine.topology.num_vertices;
+  for (std::size_t k = 0; k < coarse_shells.size(); ++k)
+    if (coarse_shells[k].rows() != n_coarse)
+      throw InputError("prolongation: shell " + std::to_string(k) + " has " +
+                       std::to_string(coarse_shells[k].rows()) + " vertices, level " + std::to_string(l) +
+                       " has " + std::to_string(n_coarse));
+
+  std::vector<int> fine_index(static_cast<std::size_t>(levels_.back().topology.num_vertices), -1);
+  for (int i = 0; i < n_fine; ++i) fine_index[static_cast<std::size_t>(fine.finest_vertex[static_cast<std::size_t>(i)])] = i;
+  const auto fine_of = [&](int finest) { return fine_index[static_cast<std::size_t>(finest)]; };
+
+  // The re-inserted vertices, in order, each with the vertices its position
+  // follows (fine numbering): its one-ring when it was removed, and where that
+  // ring is flat (always for three neighbours) also the ring's neighbours that
+  // are placed before it, so that the fit sees the surface's curvature.
+  std::vector<std::vector<int>> neighbours(static_cast<std::size_t>(n_fine));
+  for (int e = 0; e < fine.topology.num_edges(); ++e) {
+    neighbours[static_cast<std::size_t>(fine.topology.edges(e, 0))].push_back(fine.topology.edges(e, 1));
+    neighbours[static_cast<std::size_t>(fine.topology.edges(e, 1))].push_back(fine.topology.edges(e, 0));
+  }
+  std::vector<char> placed(static_cast<std::size_t>(n_fine), 0);
+  for (int v : coarse.finest_vertex) placed[static_cast<std::size_t>(fine_of(v))] = 1;
+  const auto start_rows = [&](const std::vector<int>& vertices) {
+    Eigen::MatrixX3d rows(static_cast<Eigen::Index>(vertices.size()), 3);
+    for (std::size_t r = 0; r < vertices.size(); ++r) rows.row(static_cast<Eigen::Index>(r)) = fine.start.row(vertices[r]);
+    return rows;
+  };
+  struct Insertion {
+    int vertex;
+    std::vector<int> support;
+    Eigen::MatrixX3d support_start;
+  };
+  std::vector<Insertion> insertions;
+  const auto first = static_cast<std::size_t>(level_collapse_end_[static_cast<std::size_t>(l + 1)]);
+  for (auto j = static_cast<std::size_t>(level_collapse_end_[static_cast<std::size_t>(l)]); j-- > first;) {
+    const Collapse& collapse = collapses_[j];
+    Insertion insertion{fine_of(collapse.removed), {}, {}};
+    std::vector<int>& support = insertion.support;
+    for (int f = 0; f < collapse.faces_before.rows(); ++f)
+      for (int i = 0; i < 3; ++i)
+        if (collapse.faces_before(f, i) != collapse.removed) support.push_back(fine_of(collapse.faces_before(f, i)));
+    std::sort(support.begin(), support.end());
+    support.erase(std::unique(support.begin(), support.end()), support.end());
+    const Eigen::JacobiSVD<Eigen::MatrixX3d> ring_svd(centred(start_rows(support)));
+    if (!spans_three_dimensions(ring_svd)) {
+      const std::vector<int> ring = support;
+      for (int r : ring)
+        for (int w : neighbours[static_cast<std::size_t>(r)])
+          if (placed[static_cast<std::size_t>(w)] && w != insertion.vertex) support.push_back(w);
+      std::sort(support.begin(), support.end());
+      support.erase(std::unique(support.begin(), support.end()), support.end());
+    }
+    insertion.support_start = start_rows(support);
+    placed[static_cast<std::size_t>(insertion.vertex)] = 1;
+    insertions.push_back(std::move(insertion));
+  }
+
+  const std::size_t last = coarse_shells.size() - 1;
+  std::vector<Vertices> shells(coarse_shells.size());
+  shells.front() = fine.start;
+  shells.back() = fine.end;
+  for (std::size_t k = 1; k < last; ++k) {
+    Vertices& x = shells[k];
+    x.resize(n_fine, 3);
+    for (int i = 0; i < n_coarse; ++i) x.row(fine_of(coarse.finest_vertex[static_cast<std::size_t>(i)])) = coarse_shells[k].row(i);
+    for (const Insertion& insertion : insertions) {
+      Eigen::MatrixX3d support_now(static_cast<Eigen::Index>(insertion.support.size()), 3);
+      for (std::size_t r = 0; r < insertion.support.size(); ++r)
+        support_now.row(static_cast<Eigen::Index>(r)) = x.row(insertion.support[r]);
+      x.row(insertion.vertex) =
+          follow_ring(insertion.support_start, support_now, fine.start.row(insertion.vertex).transpose()).transpose();
+    }
+    const double t = static_cast<double>(k) / static_cast<double>(last);
+    for (int v : fine.fixed_vertices) x.row(v) = (1.0 - t) * fine.start.row(v) + t * fine.end.row(v);
+  }
+  return shells;
+}
+
+}  // namespace shellnewton
