@@ -109,7 +109,8 @@ target_link_libraries(shellnewton_lib PRIVATE shellnewton::mumps)
 
 # The command-line tool.
 add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp
-                               src/cli/scene.cpp src/cli/solve_command.cpp)
+                               src/cli/scene.cpp src/cli/solve_command.cpp
+                               src/cli/decimate_command.cpp)
 set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
 target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

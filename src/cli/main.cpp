@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "cli/decimate_command.h"
 #include "cli/energy_commands.h"
 #include "cli/solve_command.h"
 
@@ -62,6 +63,7 @@ int run(int argc, char** argv) {
       shellnewton::cli::add_solve_command(app, exit_status),
       shellnewton::cli::add_energy_command(app),
       shellnewton::cli::add_path_energy_command(app),
+      shellnewton::cli::add_decimate_command(app),
   };
 
   try {
