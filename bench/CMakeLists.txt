@@ -24,3 +24,8 @@ target_compile_options(bench_ldlt PRIVATE ${SHELLNEWTON_WARNINGS})
 target_compile_definitions(bench_ldlt PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 target_include_directories(bench_ldlt PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(bench_ldlt PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
+add_executable(bench_decimation bench_decimation.cpp)
+target_compile_options(bench_decimation PRIVATE ${SHELLNEWTON_WARNINGS})
+target_compile_definitions(bench_decimation PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+                                                    SHELLNEWTON_BENCH_RESULTS="${PROJECT_SOURCE_DIR}/bench/results")
+target_link_libraries(bench_decimation PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)

@@ -17,6 +17,12 @@ namespace {
 /// as flat in that direction: the least-squares map there would amplify
 /// round-off by more than 1/kFlatRatio.
 constexpr double kFlatRatio = 1e-3;
+/// A ring whose least-squares affine image misses its points by less than
+/// this (relative) moves affinely, up to round-off.
+constexpr double kAffineMisfit = 1e-10;
+/// Fewer points than this do not over-determine a 3-D affine map enough to
+/// judge its misfit.
+constexpr std::size_t kMinimumSupport = 6;
 
 bool spans_three_dimensions(const Eigen::JacobiSVD<Eigen::MatrixX3d>& svd) {
   return svd.singularValues()(2) > kFlatRatio * svd.singularValues()(0);
@@ -24,33 +30,40 @@ bool spans_three_dimensions(const Eigen::JacobiSVD<Eigen::MatrixX3d>& svd) {
 
 Eigen::MatrixX3d centred(const Eigen::MatrixX3d& points) { return points.rowwise() - points.colwise().mean(); }
 
-/// Where `x_start` goes under the map that best takes the points
-/// `ring_start` (m by 3) to `ring_now`: least-squares affine where they span
-/// three dimensions; for flat ones, the affine map of their plane, extended
-/// along the normal by the image normal scaled by the root of the area change
-/// (a rotation for a rigid motion); for collinear ones, the mean translation.
+/// Where `x_start` goes when the points `ring_start` (m by 3) move to
+/// `ring_now`. Where the ring moves by an affine map (to round-off) and spans
+/// three dimensions, by that map: so affine images are exact. Otherwise (a
+/// ring that bends, or a flat one) by the least-squares affine map of the
+/// ring's best-fit plane, extended along the plane's normal by the image
+/// normal scaled by the root of the area change, so the vertex's height
+/// over the plane turns with the ring (a rotation for a rigid motion) rather
+/// than follow the ill-determined normal column of a 3-D fit. A collinear
+/// ring only translates.
 Eigen::Vector3d follow_ring(const Eigen::MatrixX3d& ring_start, const Eigen::MatrixX3d& ring_now,
                             const Eigen::Vector3d& x_start) {
   const Eigen::Vector3d centre_start = ring_start.colwise().mean().transpose();
   const Eigen::Vector3d centre_now = ring_now.colwise().mean().transpose();
-  const Eigen::MatrixX3d p_now = centred(ring_now);
-  const Eigen::JacobiSVD<Eigen::MatrixX3d> svd(centred(ring_start), Eigen::ComputeThinU | Eigen::ComputeFullV);
+  const Eigen::MatrixX3d p_start = centred(ring_start), p_now = centred(ring_now);
+  const Eigen::JacobiSVD<Eigen::MatrixX3d> svd(p_start, Eigen::ComputeThinU | Eigen::ComputeFullV);
   const Eigen::Vector3d sigma = svd.singularValues();
   const Eigen::Vector3d offset = x_start - centre_start;
   if (!(sigma(1) > kFlatRatio * sigma(0))) return centre_now + offset;
 
-  const int rank = spans_three_dimensions(svd) ? 3 : 2;
-  // A = P_nowᵀ U Σ⁻¹ Vᵀ on the spanned directions.
-  Eigen::Matrix3d map = Eigen::Matrix3d::Zero();
-  for (int i = 0; i < rank; ++i)
-    map += (p_now.transpose() * svd.matrixU().col(i) / sigma(i)) * svd.matrixV().col(i).transpose();
-  if (rank == 2) {
-    const Eigen::Vector3d v0 = svd.matrixV().col(0), v1 = svd.matrixV().col(1);
-    const Eigen::Vector3d image_normal = (map * v0).cross(map * v1);
-    const double area_change = image_normal.norm();
-    if (area_change > 0.0) map += (image_normal / std::sqrt(area_change)) * v0.cross(v1).transpose();
+  // A = P_nowᵀ U Σ⁻¹ Vᵀ on the plane of the two largest singular values.
+  Eigen::Matrix3d plane_map = Eigen::Matrix3d::Zero();
+  for (int i = 0; i < 2; ++i)
+    plane_map += (p_now.transpose() * svd.matrixU().col(i) / sigma(i)) * svd.matrixV().col(i).transpose();
+  if (spans_three_dimensions(svd)) {
+    const Eigen::Matrix3d map =
+        plane_map + (p_now.transpose() * svd.matrixU().col(2) / sigma(2)) * svd.matrixV().col(2).transpose();
+    const double misfit = (p_now - p_start * map.transpose()).norm();
+    if (misfit <= kAffineMisfit * p_now.norm()) return centre_now + map * offset;
   }
-  return centre_now + map * offset;
+  const Eigen::Vector3d v0 = svd.matrixV().col(0), v1 = svd.matrixV().col(1);
+  const Eigen::Vector3d image_normal = (plane_map * v0).cross(plane_map * v1);
+  const double area_change = image_normal.norm();
+  if (area_change > 0.0) plane_map += (image_normal / std::sqrt(area_change)) * v0.cross(v1).transpose();
+  return centre_now + plane_map * offset;
 }
 
 }  // namespace
@@ -76,8 +89,9 @@ std::vector<Vertices> Hierarchy::prolongate(int l, const std::vector<Vertices>& 
 
   // The re-inserted vertices, in order, each with the vertices its position
   // follows (fine numbering): its one-ring when it was removed, and where that
-  // ring is flat (always for three neighbours) also the ring's neighbours that
-  // are placed before it, so that the fit sees the surface's curvature.
+  // ring is flat (always for three neighbours) or too small to tell an affine
+  // motion from a bending one (an affine map fits any four points), also the
+  // ring's neighbours that are placed before it.
   std::vector<std::vector<int>> neighbours(static_cast<std::size_t>(n_fine));
   for (int e = 0; e < fine.topology.num_edges(); ++e) {
     neighbours[static_cast<std::size_t>(fine.topology.edges(e, 0))].push_back(fine.topology.edges(e, 1));
@@ -107,7 +121,7 @@ std::vector<Vertices> Hierarchy::prolongate(int l, const std::vector<Vertices>& 
     std::sort(support.begin(), support.end());
     support.erase(std::unique(support.begin(), support.end()), support.end());
     const Eigen::JacobiSVD<Eigen::MatrixX3d> ring_svd(centred(start_rows(support)));
-    if (!spans_three_dimensions(ring_svd)) {
+    if (!spans_three_dimensions(ring_svd) || support.size() < kMinimumSupport) {
       const std::vector<int> ring = support;
       for (int r : ring)
         for (int w : neighbours[static_cast<std::size_t>(r)])
