@@ -10,9 +10,11 @@
 //   fine level compared with the fine optimum E* (newton from the linear
 //   interpolation); then the fine level is solved from the prolongated path:
 //   its iterations and seconds beside those from the linear interpolation.
+//   The prolongation alone is measured too: E* restricted to the coarse
+//   level and prolongated back, relative to E*.
 //
 //   bench_decimation [--data DIR] [--out DIR] [--repeats N] [--steps K]
-//                    [--rtol R] [--weights 0,1,10] [--quality finger,cactus]
+//                    [--rtol R] [--weights 0,3,10,30] [--quality finger,cactus]
 //                    [--timing finger,cactus,sphere]
 //
 // Writes bench_decimation.json and bench_decimation_timing.csv,
@@ -147,10 +149,20 @@ nlohmann::json quality(const Scene& scene, const std::vector<double>& weights, i
     const double prolongated_energy = fine_path.energy(prolongated);
     const Solved fine_solved = solve_from(fine_path, prolongated, rtol);
     const double gap = (prolongated_energy - optimum) / optimum;
+    // The prolongation alone: the fine optimum restricted to the coarse level and carried back.
+    std::vector<Vertices> restricted;
+    for (const Vertices& shell : fine_reference.shells(reference.x)) {
+      Vertices coarse_shell(coarse.topology.num_vertices, 3);
+      for (int i = 0; i < coarse_shell.rows(); ++i)
+        coarse_shell.row(i) = shell.row(coarse.finest_vertex[static_cast<std::size_t>(i)]);
+      restricted.push_back(std::move(coarse_shell));
+    }
+    const double restricted_gap =
+        (fine_path.energy(fine_path.unknowns(hierarchy.prolongate(0, restricted))) - optimum) / optimum;
     std::printf("quality %-7s weight %-5g: %d coarse vertices, coarse %d it %.2f s; prolongated E = %.10g "
-                "((E - E*)/E* = %.3e); fine from it %d it, %.2f s, E = %.10g, %s\n",
+                "((E - E*)/E* = %.3e; of the prolongated restricted optimum %.3e); fine from it %d it, %.2f s, E = %.10g, %s\n",
                 scene.name.c_str(), weight, coarse.topology.num_vertices, coarse_solved.summary.iterations,
-                coarse_solved.summary.timings.total, prolongated_energy, gap, fine_solved.summary.iterations,
+                coarse_solved.summary.timings.total, prolongated_energy, gap, restricted_gap, fine_solved.summary.iterations,
                 fine_solved.summary.timings.total, fine_path.energy(fine_solved.x),
                 to_string(fine_solved.summary.status).c_str());
     std::fflush(stdout);
@@ -161,6 +173,7 @@ nlohmann::json quality(const Scene& scene, const std::vector<double>& weights, i
                            {"coarse_status", to_string(coarse_solved.summary.status)},
                            {"prolongated_energy", prolongated_energy},
                            {"relative_gap_to_fine_optimum", gap},
+                           {"restricted_optimum_relative_gap", restricted_gap},
                            {"fine_iterations", fine_solved.summary.iterations},
                            {"fine_seconds", fine_solved.summary.timings.total},
                            {"fine_energy", fine_path.energy(fine_solved.x)},
@@ -179,7 +192,7 @@ int main(int argc, char** argv) {
                                        {"repeats", "5"},
                                        {"steps", "4"},
                                        {"rtol", "1e-9"},
-                                       {"weights", "0,1,10"},
+                                       {"weights", "0,3,10,30"},
                                        {"quality", "finger,cactus"},
                                        {"timing", "finger,cactus,sphere"}});
   const int repeats = std::stoi(options["repeats"]);
@@ -200,14 +213,16 @@ int main(int argc, char** argv) {
   std::vector<double> weights;
   for (const std::string& w : bench::split(options["weights"])) weights.push_back(std::stod(w));
   std::ofstream quality_csv(options["out"] + "/bench_decimation_quality.csv");
-  quality_csv << "scene,deformation_weight,coarse_vertices,relative_gap_to_fine_optimum,fine_iterations,"
+  quality_csv << "scene,deformation_weight,coarse_vertices,relative_gap_to_fine_optimum,"
+                 "restricted_optimum_relative_gap,fine_iterations,"
                  "fine_seconds,fine_from_linear_iterations,fine_from_linear_seconds\n";
   for (const std::string& name : bench::split(options["quality"])) {
     const nlohmann::json record =
         quality(load(options["data"], name), weights, std::stoi(options["steps"]), std::stod(options["rtol"]));
     for (const auto& run : record["runs"])
       quality_csv << name << ',' << run["deformation_weight"] << ',' << run["coarse_vertices"] << ','
-                  << run["relative_gap_to_fine_optimum"] << ',' << run["fine_iterations"] << ','
+                  << run["relative_gap_to_fine_optimum"] << ',' << run["restricted_optimum_relative_gap"] << ','
+                  << run["fine_iterations"] << ','
                   << run["fine_seconds"] << ',' << record["fine_from_linear_iterations"] << ','
                   << record["fine_from_linear_seconds"] << '\n';
     result["quality"].push_back(record);

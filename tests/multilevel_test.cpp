@@ -417,6 +417,7 @@ double share_in_strongly_deforming_region(const Pair& pair, const Level& level, 
 TEST(DeformationAwareDecimation, KeepsMoreVerticesWhereTheShellDeformsStrongly) {
   const Pair pair = load(bundled_pairs()[0]);  // the finger bends at its joint
   DecimationOptions plain = with_levels(2);
+  plain.deformation_weight = 0.0;
   DecimationOptions aware = plain;
   aware.deformation_weight = 10.0;
   const Hierarchy plain_hierarchy = Hierarchy::build(pair.topology, pair.start, pair.end, pair.fixed, plain);

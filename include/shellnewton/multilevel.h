@@ -19,7 +19,8 @@ struct DecimationOptions {
   double min_angle_degrees = 5.0;  ///< no collapse may leave a triangle with a smaller angle, in either shell
   /// Weight of the local deformation energy density in the collapse cost
   /// (0: plain quadrics of both shapes): strongly deforming regions stay fine.
-  double deformation_weight = 0.0;
+  /// The default is the measured choice of docs/multilevel.md.
+  double deformation_weight = 10.0;
   /// The material whose energy density deformation_weight weighs.
   Material material;
 
