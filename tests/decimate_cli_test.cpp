@@ -66,6 +66,13 @@ TEST_F(DecimateCliTest, WritesEveryLevelAsAPairWithItsFixedVertices) {
     finer_vertices = n;
   }
   EXPECT_FALSE(fs::exists(out() + "/level_3_start.ply"));
+  // A shallower hierarchy into the same folder leaves no level of the deeper one.
+  const Result again = run({"decimate", "--start", finger0, "--end", finger1, "--fixed", finger_fixed, "--levels",
+                            "2", "--out", out()});
+  ASSERT_EQ(again.status, 0) << again.err;
+  EXPECT_TRUE(fs::exists(out() + "/level_1_start.ply"));
+  EXPECT_FALSE(fs::exists(out() + "/level_2_start.ply"));
+  EXPECT_FALSE(fs::exists(out() + "/level_2_fixed.txt"));
 }
 
 TEST_F(DecimateCliTest, AutomaticLevelsAreChosenFromTheMesh) {

@@ -80,8 +80,9 @@ class Hierarchy {
 /// Writes every level of `hierarchy` into `directory` (created if missing),
 /// coarsest first: level_<l>_start.ply, level_<l>_end.ply and
 /// level_<l>_fixed.txt (the level's fixed vertices, one a line, readable by
-/// read_vertex_indices), l = 0 .. num_levels()−1. Throws InputError when a
-/// file cannot be written.
+/// read_vertex_indices), l = 0 .. num_levels()−1; such files of levels
+/// beyond these (an earlier, deeper hierarchy) are removed. Throws InputError
+/// when a file cannot be written.
 void write_levels(const Hierarchy& hierarchy, const std::string& directory);
 
 /// The number of levels `--levels auto` uses: as many as keep the coarsest

@@ -1,3 +1,8 @@
+// `shellnewton decimate`: builds the hierarchy of the multilevel cascade
+// from the command line and writes its levels (write_levels), so that a user
+// can look at what a cascade would solve. Every option is checked before the
+// meshes are read, the meshes before anything is written.
+
 #include "cli/decimate_command.h"
 
 #include <chrono>
