@@ -76,6 +76,9 @@ add_library(shellnewton_lib SHARED
   src/solvers/quasi_newton.cpp
   src/solvers/solve.cpp
   src/io/output.cpp
+  src/io/solved_path.cpp
+  src/multilevel/temporal.cpp
+  src/multilevel/cascade.cpp
 )
 add_library(shellnewton::shellnewton ALIAS shellnewton_lib)
 set_target_properties(shellnewton_lib PROPERTIES OUTPUT_NAME shellnewton EXPORT_NAME shellnewton)
@@ -101,7 +104,8 @@ target_link_libraries(shellnewton_lib PRIVATE shellnewton::mumps)
 
 # The command-line tool.
 add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp
-                               src/cli/scene.cpp src/cli/solve_command.cpp)
+                               src/cli/scene.cpp src/cli/solve_command.cpp
+                               src/cli/cascade_settings.cpp)
 set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
 target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -30,9 +30,23 @@ std::vector<std::vector<FaceProperty>> path_face_properties(const Topology& topo
 /// One level of a multilevel solve (one entry for a plain solve).
 struct LevelSummary {
   int vertices = 0;
-  int iterations = 0;
-  double seconds = 0.0;
+  int iterations = 0;     ///< of the level's solves of the whole path (a level may solve several K)
+  double seconds = 0.0;   ///< the level's wall time: prolongation, temporal refinement, solves
+  int faces = 0;
+  int steps = 0;          ///< K of the level's last solve
+  Backend backend = Backend::kNewton;
+  Status status = Status::kError;  ///< of the level's last solve
+  double path_energy = std::numeric_limits<double>::quiet_NaN();    ///< after the level's last solve
+  double gradient_norm = std::numeric_limits<double>::quiet_NaN();  ///< after the level's last solve
+  double gradient_tolerance = std::numeric_limits<double>::quiet_NaN();  ///< of the level's last solve
+  /// Where the level's first solve started: "linear_interpolation",
+  /// "prolongation", "initial_path"; with ", temporal refinement" when K grew.
+  std::string start;
+  int refinement_iterations = 0;  ///< of the temporal refinement's two-step problems, summed
+  double refinement_seconds = 0.0;
 };
+
+struct StepsRefinement;  // cascade.h
 
 /// What the report says about a run beyond the problem and the solver summary.
 struct RunDescription {
@@ -44,6 +58,8 @@ struct RunDescription {
   double wall_seconds = std::numeric_limits<double>::quiet_NaN();
   /// Empty: one level, taken from the summary.
   std::vector<LevelSummary> per_level;
+  /// `--steps auto`: the energies per K and their extrapolation (null: K was given).
+  const StepsRefinement* steps_auto = nullptr;
 };
 
 /// The report (SPEC §5) of the solve that ended with unknowns `x` as one JSON

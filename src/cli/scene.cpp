@@ -28,6 +28,7 @@ std::string number_text(double value) {
 
 /// A value as the user wrote it: TOML syntax in a scene, shell syntax on the command line.
 std::string value_text(const Setting& setting, bool in_scene) {
+  if (setting.automatic && *setting.automatic) return in_scene ? "\"auto\"" : "auto";
   return std::visit(
       [in_scene](const auto* value) -> std::string {
         using T = std::decay_t<decltype(*value)>;
@@ -126,14 +127,18 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
   return {
       {"start", &s.start, "start shell M_0 (PLY, OBJ or OFF)", true},
       {"end", &s.end, "end shell M_K, with the connectivity of the start", true},
-      {"steps", &s.steps, "number of steps K >= 1 (K+1 shells)"},
+      {"steps", &s.steps, "number of steps K >= 1 (K+1 shells), or auto: refine K until E settles (see steps-tol)",
+       false, &s.auto_steps},
       {"eta", &s.material.eta, ""},
       {"lambda", &s.material.lambda, ""},
       {"mu", &s.material.mu, ""},
       {"fixed", &s.fixed, "fixed vertices: zero-based indices, one a line (they keep the interpolation of start and end)",
        true},
-      {"backend", &s.backend, "solver: newton, newton-cg, kinsol, ipopt, dfp, lbfgs (only those built are accepted)"},
-      {"levels", &s.levels, "levels of the multilevel cascade (1: none; only 1 is available)"},
+      {"backend", &s.backend,
+       "solver: newton, newton-cg, kinsol, ipopt, dfp, lbfgs (only those built are accepted); or one per level, "
+       "coarsest first: lbfgs,lbfgs,newton-cg"},
+      {"levels", &s.levels, "levels of the multilevel cascade, the input included (1: none), or auto", false,
+       &s.auto_levels},
       {"gtol", &s.gtol, "stop when |grad E| over the free unknowns <= gtol; negative: the paper's 1e-4 sqrt(K n)"},
       {"max-iter", &s.max_iter, "iteration limit"},
       {"threads", &s.threads, "threads (0: OpenMP's default)"},
@@ -147,6 +152,10 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
       {"memory", &s.memory, "dfp, lbfgs: correction pairs kept (0: the backend's default)"},
       {"wolfe-c1", &s.wolfe_c1, "dfp, lbfgs: sufficient-decrease constant of the strong Wolfe line search"},
       {"wolfe-c2", &s.wolfe_c2, "dfp, lbfgs: curvature constant of the strong Wolfe line search (c1 < c2 < 1)"},
+      {"reduction", &s.reduction, "cascade: node factor between consecutive levels, 0 < F < 1"},
+      {"steps-tol", &s.steps_tol, "steps auto: stop refining K when E changes by less than this (relative)"},
+      {"init", &s.init, "start from the path that solve wrote into this folder (same meshes; K, or K·2^m by refinement)",
+       true},
   };
 }
 
@@ -172,12 +181,23 @@ void read_scene(SolveSettings& settings, const std::function<bool(const std::str
       for (const Setting& s : known) names += (names.empty() ? "" : ", ") + s.name;
       throw InputError(scene + ": unknown key '" + name + "' (known: " + names + ")");
     }
+    if (setting->automatic && node.is_string()) {  // "auto" for an integer setting that takes it
+      if (node.as_string()->get() != "auto")
+        throw InputError(scene + ": key " + name + ": expected an integer or \"auto\", got a string (\"" +
+                         node.as_string()->get() + "\")");
+      if (!on_command_line(name)) {
+        *setting->automatic = true;
+        settings.from_scene.insert(name);
+      }
+      continue;
+    }
     std::visit(
         [&, &node = node](auto* target) {
           std::string expected;
           auto value = convert(node, target, expected);
           if (!value)
-            throw InputError(scene + ": key " + name + ": expected " + expected + ", got " + type_name(node.type()));
+            throw InputError(scene + ": key " + name + ": expected " + expected +
+                             (setting->automatic ? " or \"auto\"" : "") + ", got " + type_name(node.type()));
           if (on_command_line(name)) return;
           if constexpr (std::is_same_v<std::decay_t<decltype(*target)>, std::string>) {
             if (setting->scene_relative) {

@@ -8,6 +8,7 @@
 #include <functional>
 #include <set>
 #include <shellnewton/energy.h>
+#include <shellnewton/multilevel.h>
 #include <shellnewton/solver.h>
 #include <string>
 #include <variant>
@@ -23,6 +24,11 @@ struct SolveSettings {
   Material material;
   std::string backend = "newton";
   int levels = 1;
+  bool auto_levels = false;  ///< --levels auto
+  bool auto_steps = false;   ///< --steps auto
+  double reduction = DecimationOptions{}.reduction;
+  double steps_tol = 1e-3;
+  std::string init;  ///< --init: a path that solve wrote; empty: none
   double gtol = -1.0;  ///< negative: the paper's criterion
   int max_iter = SolverOptions{}.max_iterations;
   int threads = 0;  ///< 0: OpenMP's default
@@ -44,6 +50,7 @@ struct Setting {
   std::variant<std::string*, int*, double*, bool*, std::vector<std::string>*> value;
   std::string help;
   bool scene_relative = false;  ///< a file name, relative to the scene's folder in a scene
+  bool* automatic = nullptr;    ///< an integer setting that also takes "auto", which sets this
 };
 
 /// Every setting of `settings` (the pointers point into it).

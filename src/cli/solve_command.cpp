@@ -7,11 +7,14 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
+#include <sstream>
 #include <shellnewton/errors.h>
 #include <shellnewton/output.h>
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
 
+#include "cli/cascade_settings.h"
 #include "cli/scene.h"
 
 namespace shellnewton::cli {
@@ -92,6 +95,20 @@ void check_material(const SolveSettings& settings) {
   }
 }
 
+/// The backends of `list` ("newton" or "lbfgs,lbfgs,newton-cg": one per level, coarsest first).
+std::vector<Backend> backend_list(const std::string& list) {
+  std::vector<Backend> backends;
+  std::size_t begin = 0;
+  for (std::size_t comma; (comma = list.find(',', begin)) != std::string::npos; begin = comma + 1)
+    backends.push_back(backend_from_string(list.substr(begin, comma - begin)));
+  backends.push_back(backend_from_string(list.substr(begin)));
+  return backends;
+}
+
+bool uses(const std::vector<Backend>& backends, Backend backend) {
+  return std::find(backends.begin(), backends.end(), backend) != backends.end();
+}
+
 /// Every parameter, before any file is read.
 SolverOptions checked_options(SolveSettings& settings) {
   auto require = [&](bool ok, const std::string& name, const std::string& rule) {
@@ -100,10 +117,13 @@ SolverOptions checked_options(SolveSettings& settings) {
   if (settings.start.empty() || settings.end.empty())
     throw InputError(std::string("no ") + (settings.start.empty() ? "start" : "end") +
                      " shell: give --start A.ply --end B.ply or a scene file (see shellnewton solve --help)");
-  require(settings.steps >= 1, "steps", "the number of steps K must be >= 1");
+  require(settings.auto_steps || settings.steps >= 1, "steps", "the number of steps K must be >= 1 (or auto)");
   check_material(settings);
-  require(settings.levels >= 1, "levels", "must be >= 1 (1: no cascade)");
-  require(settings.levels == 1, "levels", "the multilevel cascade is not available in this build");
+  require(settings.auto_levels || settings.levels >= 1, "levels", "must be >= 1 (1: no cascade) or auto");
+  require(settings.auto_levels || settings.levels == 1, "levels",
+          "the multilevel cascade is not available in this build");
+  require(settings.reduction > 0 && settings.reduction < 1, "reduction", "the node factor F must be in (0, 1)");
+  require(std::isfinite(settings.steps_tol) && settings.steps_tol > 0, "steps-tol", "must be finite and > 0");
   require(!std::isnan(settings.gtol), "gtol", "must be a number (negative: the paper's criterion)");
   require(settings.max_iter >= 0, "max-iter", "must be >= 0");
   require(settings.threads >= 0, "threads", "must be >= 1 (or 0 for OpenMP's default)");
@@ -112,13 +132,21 @@ SolverOptions checked_options(SolveSettings& settings) {
   require(!settings.out.empty(), "out", "the output directory name is empty");
 
   SolverOptions options;
+  std::vector<Backend> backends;
   try {
-    options.backend = backend_from_string(settings.backend);
+    backends = backend_list(settings.backend);
   } catch (const InputError& e) {
     require(false, "backend", e.what());
   }
-  const std::string unavailable = options.validate();  // only the backend can fail here
-  require(unavailable.empty(), "backend", unavailable);
+  for (const Backend backend : backends) {
+    options.backend = backend;
+    const std::string unavailable = options.validate();  // only the backend can fail here
+    require(unavailable.empty(), "backend", unavailable);
+  }
+  require(settings.auto_levels || backends.size() == 1 || static_cast<int>(backends.size()) == settings.levels,
+          "backend",
+          std::to_string(backends.size()) + " backends for " + std::to_string(settings.levels) +
+              " levels: give one, or one per level (coarsest first)");
   options.gradient_tolerance = settings.gtol;
   options.max_iterations = settings.max_iter;
   options.threads = settings.threads;
@@ -133,10 +161,12 @@ SolverOptions checked_options(SolveSettings& settings) {
             "expected NAME=VALUE, got '" + option + "'");
     options.ipopt_options.emplace_back(option.substr(0, equals), option.substr(equals + 1));
   }
-  if (options.backend == Backend::kIpopt && !settings.ipopt_options.empty()) {
+  if (uses(backends, Backend::kIpopt) && !settings.ipopt_options.empty()) {
+    options.backend = Backend::kIpopt;
     const std::string why = options.validate();  // Ipopt checks the names and values
     require(why.empty(), "ipopt-option", why);
   }
+  options.backend = backends.back();
   require(settings.memory >= 0, "memory", "must be >= 1 (or 0 for the backend's default)");
   options.memory = settings.memory;
   options.wolfe_c1 = settings.wolfe_c1;
@@ -178,13 +208,17 @@ std::vector<int> read_fixed(const SolveSettings& settings, int num_vertices) {
   }
 }
 
-/// The linear interpolation must have finite energy for the solver to start.
-void check_start_path(const PathEnergy& energy, const Eigen::VectorXd& x, const Shells& shells) {
+/// The start path (the linear interpolation, or the path of --init) must
+/// have finite energy for the solver to start.
+void check_start_path(const PathEnergy& energy, const Eigen::VectorXd& x, const Shells& shells,
+                      const std::string& init = "") {
   std::vector<EnergyTerms> steps;
   if (std::isfinite(energy.energy(x, &steps))) return;
   if (energy.steps() == 1) checked_energy(shells, energy.material(), 0, 1);  // names the triangle
-  const std::string path = "the start path (the linear interpolation of " + shells.names[0] + " and " +
-                           shells.names[1] + " in " + std::to_string(energy.steps()) + " steps)";
+  const std::string path = !init.empty() ? "the start path (" + init + ")"
+                                         : "the start path (the linear interpolation of " + shells.names[0] +
+                                               " and " + shells.names[1] + " in " + std::to_string(energy.steps()) +
+                                               " steps)";
   for (std::size_t k = 0; k < steps.size(); ++k)
     if (!std::isfinite(steps[k].total(energy.material().eta)))
       throw InputError(path + " has a collapsed triangle in shell " + std::to_string(k + 1) +
@@ -212,7 +246,7 @@ void print_summary(const SolveSettings& settings, const PathEnergy& energy, cons
 /// A backend-specific setting given for a backend that does not use it is
 /// probably a mistake, but harmless (a scene may keep options for several
 /// backends): say so on stderr.
-void note_unused_settings(const SolveSettings& settings, const CLI::App& app, Backend backend) {
+void note_unused_settings(const SolveSettings& settings, const CLI::App& app, const std::vector<Backend>& used) {
   const std::pair<const char*, std::vector<Backend>> users[] = {
       {"kinsol-linear-solver", {Backend::kKinsol}},
       {"ipopt-option", {Backend::kIpopt}},
@@ -222,8 +256,9 @@ void note_unused_settings(const SolveSettings& settings, const CLI::App& app, Ba
   };
   for (const auto& [name, backends] : users) {
     const bool given = given_on_command_line(app, name) || settings.from_scene.count(name);
-    if (given && std::find(backends.begin(), backends.end(), backend) == backends.end())
-      std::cerr << "note: " << name << " is ignored by the " << to_string(backend) << " backend\n";
+    if (given && std::none_of(used.begin(), used.end(), [&](Backend b) { return uses(backends, b); }))
+      std::cerr << "note: " << name << " is ignored by the " << settings.backend << " backend"
+                << (used.size() > 1 ? "s" : "") << "\n";
   }
 }
 
@@ -232,28 +267,48 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
   if (!settings.scene.empty())
     read_scene(settings, [&app](const std::string& name) { return given_on_command_line(app, name); });
   SolverOptions options = checked_options(settings);
-  if (!settings.quiet) note_unused_settings(settings, app, options.backend);
+  const std::vector<Backend> backends = backend_list(settings.backend);
+  if (!settings.quiet) note_unused_settings(settings, app, backends);
   Shells shells = read_end_shells(settings);
   const std::vector<int> fixed = read_fixed(settings, shells.topology.num_vertices);
-  PathEnergy energy(shells.topology, shells.vertices[0], shells.vertices[1], settings.steps, settings.material, fixed);
-  if (settings.threads > 0) energy.set_threads(settings.threads);
-  Eigen::VectorXd x = energy.linear_interpolation();
-  check_start_path(energy, x, shells);
+  const std::optional<std::vector<Vertices>> initial = read_initial_path(settings, shells);
+  const CascadeLevels levels = cascade_levels(settings, shells, fixed);
+  const int level_count = static_cast<int>(levels.levels.size());
+  CascadeOptions cascade = cascade_options(settings, options, backends, level_count, initial);
+  std::ostringstream solving_line;
+  {
+    const int steps = initial ? static_cast<int>(initial->size()) - 1 : cascade.steps;
+    const PathEnergy energy(shells.topology, shells.vertices[0], shells.vertices[1], steps, settings.material,
+                            fixed);
+    check_start_path(energy, initial ? energy.unknowns(*initial) : energy.linear_interpolation(), shells,
+                     initial ? "--init " + settings.init : "");
+    solving_line << "solving: " << energy.num_vertices() << " vertices, " << energy.topology().num_faces()
+                << " faces, " << fixed.size() << " fixed, K = " << (settings.auto_steps ? "auto" : std::to_string(steps))
+                << ", " << energy.num_unknowns() << " unknowns, backend " << settings.backend
+                << (level_count > 1 ? ", " + std::to_string(level_count) + " levels" : "")
+                << (initial ? ", from " + settings.init : "") << "\n";
+  }
   prepare_output_directory(settings.out);  // last: bad input leaves no directory behind
+  if (!settings.quiet) std::cerr << solving_line.str();
 
-  if (!settings.quiet)
-    std::cerr << "solving: " << energy.num_vertices() << " vertices, " << energy.topology().num_faces() << " faces, "
-              << fixed.size() << " fixed, K = " << energy.steps() << ", " << energy.num_unknowns() << " unknowns, "
-              << "backend " << to_string(options.backend) << "\n";
-  const bool quiet = settings.quiet;
-  options.progress = [quiet](const IterationRecord& record) {
-    if (!quiet) std::cerr << progress_line(record);
+  const bool quiet = settings.quiet, staged = is_cascade(cascade, level_count, initial);
+  auto solving = std::make_shared<bool>(true);  // iteration lines for the solves, not for the two-step problems
+  cascade.base.progress = [quiet, solving](const IterationRecord& record) {
+    if (!quiet && *solving) std::cerr << progress_line(record);
     return interrupt_requested == 0;
+  };
+  cascade.on_stage = [quiet, staged, solving](const CascadeStage& stage) {
+    *solving = stage.kind == CascadeStage::Kind::kSolve;
+    if (!quiet && staged) std::cerr << stage_line(stage);
   };
 
   // Until the output is written: a Ctrl-C while writing must not leave half of it.
   InterruptHandler interrupt;
-  const SolverSummary summary = solve(energy, options, x);
+  const CascadeResult result = solve_cascade(levels, settings.material, cascade, initial ? &*initial : nullptr);
+  const PathEnergy energy(shells.topology, shells.vertices[0], shells.vertices[1], result.steps, settings.material,
+                          fixed);
+  const Eigen::VectorXd x = energy.unknowns(result.shells);
+  const SolverSummary& summary = result.summary;
   RunDescription run;
   run.start = settings.start;
   run.end = settings.end;
@@ -261,9 +316,12 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
   run.fixed = settings.fixed;
   run.start_scale = settings.start_scale;
   run.end_scale = settings.end_scale;
+  run.per_level = result.per_level;
+  if (result.steps_auto) run.steps_auto = &*result.steps_auto;
   run.wall_seconds = seconds_since(started);
   if (summary.status == Status::kInterrupted && !quiet) std::cerr << "interrupted: writing the path so far\n";
   write_solve_output(settings.out, energy, summary, x, run);
+  if (!quiet && staged) std::cerr << cascade_lines(result);
   if (!quiet) print_summary(settings, energy, summary, run.wall_seconds);
   return summary.converged() ? 0 : exit_solver_stopped;
 }
@@ -271,6 +329,31 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
 template <class T>
 void add_setting(CLI::App& app, const Setting& setting, T* value) {
   app.add_option("--" + setting.name, *value, setting.help)->capture_default_str();
+}
+void add_setting(CLI::App& app, const Setting& setting, int* value) {
+  if (!setting.automatic) {
+    app.add_option("--" + setting.name, *value, setting.help)->capture_default_str();
+    return;
+  }
+  const std::string flag = "--" + setting.name;
+  bool* automatic = setting.automatic;
+  app.add_option_function<std::string>(
+         flag,
+         [value, automatic, flag](const std::string& text) {
+           *automatic = text == "auto";
+           if (*automatic) return;
+           std::size_t used = 0;
+           try {
+             *value = std::stoi(text, &used);
+           } catch (const std::exception&) {
+             used = 0;
+           }
+           if (used == 0 || used != text.size())
+             throw CLI::ValidationError(flag, "expected an integer or auto, got '" + text + "'");
+         },
+         setting.help)
+      ->default_str(std::to_string(*value))
+      ->type_name("INT|auto");
 }
 void add_setting(CLI::App& app, const Setting& setting, bool* value) {
   app.add_flag("--" + setting.name, *value, setting.help);

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <shellnewton/cascade.h>
 #include <shellnewton/config.h>
 #include <shellnewton/errors.h>
 #include <system_error>
@@ -42,6 +43,61 @@ bool is_shell_file_name(const std::string& name) {
                      [](unsigned char c) { return std::isdigit(c) != 0; });
 }
 
+/// The one level of a solve without a cascade.
+LevelSummary plain_level(const PathEnergy& energy, const SolverSummary& summary) {
+  LevelSummary level;
+  level.vertices = energy.num_vertices();
+  level.faces = energy.topology().num_faces();
+  level.steps = energy.steps();
+  level.backend = summary.backend;
+  level.status = summary.status;
+  level.iterations = summary.iterations;
+  level.seconds = summary.timings.total;
+  level.path_energy = summary.path_energy;
+  level.gradient_norm = summary.gradient_norm;
+  level.gradient_tolerance = summary.gradient_tolerance;
+  level.start = "linear_interpolation";
+  return level;
+}
+
+Json level_json(const LevelSummary& level) {
+  return {{"vertices", level.vertices},
+          {"faces", level.faces},
+          {"steps", level.steps},
+          {"backend", to_string(level.backend)},
+          {"status", to_string(level.status)},
+          {"iterations", level.iterations},
+          {"seconds", level.seconds},
+          {"path_energy", level.path_energy},
+          {"gradient_norm", level.gradient_norm},
+          {"gradient_tolerance", level.gradient_tolerance},
+          {"start", level.start},
+          {"refinement_iterations", level.refinement_iterations},
+          {"refinement_seconds", level.refinement_seconds}};
+}
+
+Json steps_auto_json(const StepsRefinement& refinement) {
+  Json samples = Json::array();
+  for (const StepsSample& sample : refinement.samples)
+    samples.push_back({{"steps", sample.steps},
+                       {"path_energy", sample.path_energy},
+                       {"iterations", sample.iterations},
+                       {"seconds", sample.seconds},
+                       {"status", to_string(sample.status)}});
+  const StepsExtrapolation& fit = refinement.extrapolation;
+  Json extrapolation = nullptr;
+  if (fit.valid)
+    extrapolation = {{"path_energy", fit.path_energy},
+                     {"error", fit.error},
+                     {"order", fit.order},
+                     {"coefficient", fit.coefficient}};
+  return {{"tolerance", refinement.tolerance},
+          {"converged", refinement.converged},
+          {"samples", samples},
+          {"extrapolation", extrapolation},
+          {"extrapolation_message", fit.valid ? Json(nullptr) : Json(fit.message)}};
+}
+
 Json report_json(const PathEnergy& energy, const SolverSummary& summary, const std::vector<EnergyTerms>& step_terms,
                  const RunDescription& run) {
   const Material& material = energy.material();
@@ -56,12 +112,9 @@ Json report_json(const PathEnergy& energy, const SolverSummary& summary, const s
   for (int k = 0; k <= steps; ++k) shells.push_back(shell_file_name(k, steps));
 
   Json per_level = Json::array();
-  if (run.per_level.empty())
-    per_level.push_back({{"vertices", energy.num_vertices()},
-                         {"iterations", summary.iterations},
-                         {"seconds", summary.timings.total}});
-  for (const LevelSummary& level : run.per_level)
-    per_level.push_back({{"vertices", level.vertices}, {"iterations", level.iterations}, {"seconds", level.seconds}});
+  for (const LevelSummary& level : run.per_level.empty() ? std::vector<LevelSummary>{plain_level(energy, summary)}
+                                                         : run.per_level)
+    per_level.push_back(level_json(level));
 
   Json history = Json::array();
   for (const IterationRecord& record : summary.history)
@@ -120,6 +173,7 @@ Json report_json(const PathEnergy& energy, const SolverSummary& summary, const s
   report["step_bending"] = bending;
   report["shells"] = shells;
   report["per_level"] = per_level;
+  report["steps_auto"] = run.steps_auto ? steps_auto_json(*run.steps_auto) : Json(nullptr);
   report["history"] = history;
   return report;
 }
