@@ -79,7 +79,15 @@ add_library(shellnewton_lib SHARED
   src/io/solved_path.cpp
   src/multilevel/temporal.cpp
   src/multilevel/cascade.cpp
+  src/multilevel/simultaneous_quadrics.cpp
+  src/multilevel/hierarchy.cpp
+  src/multilevel/prolongation.cpp
+  src/multilevel/write_levels.cpp
 )
+# OpenMesh's VectorT leaves its coordinates uninitialised by design, and GCC
+# reports that as maybe-uninitialized where the decimater's properties grow.
+set_source_files_properties(src/multilevel/hierarchy.cpp src/multilevel/simultaneous_quadrics.cpp
+                            PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
 add_library(shellnewton::shellnewton ALIAS shellnewton_lib)
 set_target_properties(shellnewton_lib PROPERTIES OUTPUT_NAME shellnewton EXPORT_NAME shellnewton)
 target_include_directories(shellnewton_lib
@@ -105,7 +113,7 @@ target_link_libraries(shellnewton_lib PRIVATE shellnewton::mumps)
 # The command-line tool.
 add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp
                                src/cli/scene.cpp src/cli/solve_command.cpp
-                               src/cli/cascade_settings.cpp)
+                               src/cli/cascade_settings.cpp src/cli/decimate_command.cpp)
 set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
 target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
