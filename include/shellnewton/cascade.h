@@ -53,6 +53,10 @@ struct CascadeLevels {
   std::function<std::vector<Vertices>(int l, const std::vector<Vertices>& shells)> prolongate;
 };
 
+/// The levels of `hierarchy`, prolongated by Hierarchy::prolongate (the
+/// result keeps the hierarchy).
+CascadeLevels cascade_levels(Hierarchy hierarchy);
+
 /// One level: the problem itself, nothing to prolongate.
 CascadeLevels single_level(const Topology& topology, const Vertices& start, const Vertices& end,
                            const std::vector<int>& fixed);

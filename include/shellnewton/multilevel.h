@@ -66,7 +66,8 @@ class Hierarchy {
   /// Carries the shells of a path on level l (K+1 shells, end shells
   /// included) to level l+1: coarse vertices keep their positions, re-inserted
   /// ones follow the local deformation of their neighbourhood from the
-  /// level's start shell, fixed vertices take their prescribed positions, and
+  /// level's start shell and from its end shell, blended by the shell's time
+  /// k/K, fixed vertices take their prescribed positions, and
   /// the end shells are level l+1's own.
   std::vector<Vertices> prolongate(int l, const std::vector<Vertices>& coarse_shells) const;
 

@@ -39,8 +39,19 @@ std::optional<std::vector<Vertices>> read_initial_path(SolveSettings& settings, 
   return path;
 }
 
-CascadeLevels cascade_levels(SolveSettings&, const Shells& shells, const std::vector<int>& fixed) {
-  return single_level(shells.topology, shells.vertices[0], shells.vertices[1], fixed);
+Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, const std::vector<int>& fixed) {
+  DecimationOptions decimation;
+  decimation.reduction = settings.reduction;
+  decimation.material = settings.material;
+  decimation.levels =
+      settings.auto_levels ? automatic_levels(shells.topology, fixed, settings.reduction) : settings.levels;
+  return Hierarchy::build(shells.topology, shells.vertices[0], shells.vertices[1], fixed, decimation);
+}
+
+std::string levels_note(const SolveSettings& settings, const Hierarchy& hierarchy) {
+  if (settings.auto_levels || hierarchy.num_levels() >= settings.levels) return "";
+  return "note: " + std::to_string(hierarchy.num_levels()) + " levels, not " + std::to_string(settings.levels) +
+         ": the mesh cannot be decimated further (fixed vertices, boundaries, the angle bound)\n";
 }
 
 CascadeOptions cascade_options(SolveSettings& settings, const SolverOptions& base,

@@ -18,8 +18,12 @@ namespace shellnewton::cli {
 /// positions) and the steps; nullopt without --init. Throws InputError.
 std::optional<std::vector<Vertices>> read_initial_path(SolveSettings& settings, const Shells& shells);
 
-/// The levels of the cascade, the finest being the problem itself.
-CascadeLevels cascade_levels(SolveSettings& settings, const Shells& shells, const std::vector<int>& fixed);
+/// The hierarchy of the cascade (--levels, --reduction), the finest level
+/// being the problem itself. It may have fewer levels than asked for.
+Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, const std::vector<int>& fixed);
+
+/// A note for stderr when the hierarchy has fewer levels than --levels asked for (else empty).
+std::string levels_note(const SolveSettings& settings, const Hierarchy& hierarchy);
 
 /// The cascade's options over `base` (checked: a per-level backend list must
 /// fit the number of levels); `initial` is the --init path, if any.

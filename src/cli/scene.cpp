@@ -156,6 +156,8 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
       {"steps-tol", &s.steps_tol, "steps auto: stop refining K when E changes by less than this (relative)"},
       {"init", &s.init, "start from the path that solve wrote into this folder (same meshes; K, or K·2^m by refinement)",
        true},
+      {"write-levels", &s.write_levels,
+       "write every level of the cascade (level_<l>_start.ply, _end.ply, _fixed.txt, coarsest first) into this folder"},
   };
 }
 

@@ -29,6 +29,7 @@ struct SolveSettings {
   double reduction = DecimationOptions{}.reduction;
   double steps_tol = 1e-3;
   std::string init;  ///< --init: a path that solve wrote; empty: none
+  std::string write_levels;  ///< --write-levels: folder for every level's shells; empty: none
   double gtol = -1.0;  ///< negative: the paper's criterion
   int max_iter = SolverOptions{}.max_iterations;
   int threads = 0;  ///< 0: OpenMP's default

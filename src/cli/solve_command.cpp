@@ -120,8 +120,6 @@ SolverOptions checked_options(SolveSettings& settings) {
   require(settings.auto_steps || settings.steps >= 1, "steps", "the number of steps K must be >= 1 (or auto)");
   check_material(settings);
   require(settings.auto_levels || settings.levels >= 1, "levels", "must be >= 1 (1: no cascade) or auto");
-  require(settings.auto_levels || settings.levels == 1, "levels",
-          "the multilevel cascade is not available in this build");
   require(settings.reduction > 0 && settings.reduction < 1, "reduction", "the node factor F must be in (0, 1)");
   require(std::isfinite(settings.steps_tol) && settings.steps_tol > 0, "steps-tol", "must be finite and > 0");
   require(!std::isnan(settings.gtol), "gtol", "must be a number (negative: the paper's criterion)");
@@ -272,8 +270,8 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
   Shells shells = read_end_shells(settings);
   const std::vector<int> fixed = read_fixed(settings, shells.topology.num_vertices);
   const std::optional<std::vector<Vertices>> initial = read_initial_path(settings, shells);
-  const CascadeLevels levels = cascade_levels(settings, shells, fixed);
-  const int level_count = static_cast<int>(levels.levels.size());
+  Hierarchy hierarchy = build_hierarchy(settings, shells, fixed);
+  const int level_count = hierarchy.num_levels();
   CascadeOptions cascade = cascade_options(settings, options, backends, level_count, initial);
   std::ostringstream solving_line;
   {
@@ -288,8 +286,11 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
                 << (level_count > 1 ? ", " + std::to_string(level_count) + " levels" : "")
                 << (initial ? ", from " + settings.init : "") << "\n";
   }
+  if (!settings.write_levels.empty()) prepare_output_directory(settings.write_levels);
   prepare_output_directory(settings.out);  // last: bad input leaves no directory behind
-  if (!settings.quiet) std::cerr << solving_line.str();
+  if (!settings.write_levels.empty()) write_levels(hierarchy, settings.write_levels);
+  if (!settings.quiet) std::cerr << solving_line.str() << levels_note(settings, hierarchy);
+  const CascadeLevels levels = cascade_levels(std::move(hierarchy));
 
   const bool quiet = settings.quiet, staged = is_cascade(cascade, level_count, initial);
   auto solving = std::make_shared<bool>(true);  // iteration lines for the solves, not for the two-step problems

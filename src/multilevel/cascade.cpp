@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <memory>
 #include <cmath>
 #include <numeric>
 #include <shellnewton/cascade.h>
@@ -254,6 +255,14 @@ std::string CascadeOptions::validate(int levels) const {
     if (std::string why = options.validate(); !why.empty()) return why;
   }
   return {};
+}
+
+CascadeLevels cascade_levels(Hierarchy hierarchy) {
+  auto shared = std::make_shared<const Hierarchy>(std::move(hierarchy));
+  CascadeLevels levels;
+  for (int l = 0; l < shared->num_levels(); ++l) levels.levels.push_back(shared->level(l));
+  levels.prolongate = [shared](int l, const std::vector<Vertices>& shells) { return shared->prolongate(l, shells); };
+  return levels;
 }
 
 CascadeLevels single_level(const Topology& topology, const Vertices& start, const Vertices& end,

@@ -1,8 +1,13 @@
 // Hierarchy::prolongate: the vertices that level l+1 has and level l lacks
 // are re-inserted in the reverse order of their collapses, so that the
 // one-ring each one had when it was removed is already placed; each follows
-// the best affine map of that ring from the level's start shell to the
-// current shell (exact for affine, hence rigid, images of the start shell).
+// the best affine map of that ring from the level's end shells to the
+// current shell: from the start shell with weight 1 − t and from the end
+// shell with weight t (shell k of K, t = k/K), so that shells near the end
+// carry the end shell's detail (the finger's coarse geodesic, 955 → 2046
+// vertices, K = 8: E of the prolongated path 0.049 where the start shell
+// alone gave 0.20; the fine minimum is 0.046). Exact for affine, hence
+// rigid, images of the start shell when the end shell is one too.
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
@@ -99,28 +104,28 @@ std::vector<Vertices> Hierarchy::prolongate(int l, const std::vector<Vertices>& 
   }
   std::vector<char> placed(static_cast<std::size_t>(n_fine), 0);
   for (int v : coarse.finest_vertex) placed[static_cast<std::size_t>(fine_of(v))] = 1;
-  const auto start_rows = [&](const std::vector<int>& vertices) {
+  const auto rows_of = [](const Vertices& shell, const std::vector<int>& vertices) {
     Eigen::MatrixX3d rows(static_cast<Eigen::Index>(vertices.size()), 3);
-    for (std::size_t r = 0; r < vertices.size(); ++r) rows.row(static_cast<Eigen::Index>(r)) = fine.start.row(vertices[r]);
+    for (std::size_t r = 0; r < vertices.size(); ++r) rows.row(static_cast<Eigen::Index>(r)) = shell.row(vertices[r]);
     return rows;
   };
   struct Insertion {
     int vertex;
     std::vector<int> support;
-    Eigen::MatrixX3d support_start;
+    Eigen::MatrixX3d support_start, support_end;
   };
   std::vector<Insertion> insertions;
   const auto first = static_cast<std::size_t>(level_collapse_end_[static_cast<std::size_t>(l + 1)]);
   for (auto j = static_cast<std::size_t>(level_collapse_end_[static_cast<std::size_t>(l)]); j-- > first;) {
     const Collapse& collapse = collapses_[j];
-    Insertion insertion{fine_of(collapse.removed), {}, {}};
+    Insertion insertion{fine_of(collapse.removed), {}, {}, {}};
     std::vector<int>& support = insertion.support;
     for (int f = 0; f < collapse.faces_before.rows(); ++f)
       for (int i = 0; i < 3; ++i)
         if (collapse.faces_before(f, i) != collapse.removed) support.push_back(fine_of(collapse.faces_before(f, i)));
     std::sort(support.begin(), support.end());
     support.erase(std::unique(support.begin(), support.end()), support.end());
-    const Eigen::JacobiSVD<Eigen::MatrixX3d> ring_svd(centred(start_rows(support)));
+    const Eigen::JacobiSVD<Eigen::MatrixX3d> ring_svd(centred(rows_of(fine.start, support)));
     if (!spans_three_dimensions(ring_svd) || support.size() < kMinimumSupport) {
       const std::vector<int> ring = support;
       for (int r : ring)
@@ -129,7 +134,8 @@ std::vector<Vertices> Hierarchy::prolongate(int l, const std::vector<Vertices>& 
       std::sort(support.begin(), support.end());
       support.erase(std::unique(support.begin(), support.end()), support.end());
     }
-    insertion.support_start = start_rows(support);
+    insertion.support_start = rows_of(fine.start, support);
+    insertion.support_end = rows_of(fine.end, support);
     placed[static_cast<std::size_t>(insertion.vertex)] = 1;
     insertions.push_back(std::move(insertion));
   }
@@ -139,6 +145,7 @@ std::vector<Vertices> Hierarchy::prolongate(int l, const std::vector<Vertices>& 
   shells.front() = fine.start;
   shells.back() = fine.end;
   for (std::size_t k = 1; k < last; ++k) {
+    const double t = static_cast<double>(k) / static_cast<double>(last);
     Vertices& x = shells[k];
     x.resize(n_fine, 3);
     for (int i = 0; i < n_coarse; ++i) x.row(fine_of(coarse.finest_vertex[static_cast<std::size_t>(i)])) = coarse_shells[k].row(i);
@@ -146,10 +153,12 @@ std::vector<Vertices> Hierarchy::prolongate(int l, const std::vector<Vertices>& 
       Eigen::MatrixX3d support_now(static_cast<Eigen::Index>(insertion.support.size()), 3);
       for (std::size_t r = 0; r < insertion.support.size(); ++r)
         support_now.row(static_cast<Eigen::Index>(r)) = x.row(insertion.support[r]);
-      x.row(insertion.vertex) =
-          follow_ring(insertion.support_start, support_now, fine.start.row(insertion.vertex).transpose()).transpose();
+      const Eigen::Vector3d from_start =
+          follow_ring(insertion.support_start, support_now, fine.start.row(insertion.vertex).transpose());
+      const Eigen::Vector3d from_end =
+          follow_ring(insertion.support_end, support_now, fine.end.row(insertion.vertex).transpose());
+      x.row(insertion.vertex) = ((1.0 - t) * from_start + t * from_end).transpose();
     }
-    const double t = static_cast<double>(k) / static_cast<double>(last);
     for (int v : fine.fixed_vertices) x.row(v) = (1.0 - t) * fine.start.row(v) + t * fine.end.row(v);
   }
   return shells;
