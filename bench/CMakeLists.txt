@@ -29,3 +29,7 @@ target_compile_options(bench_decimation PRIVATE ${SHELLNEWTON_WARNINGS})
 target_compile_definitions(bench_decimation PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
                                                     SHELLNEWTON_BENCH_RESULTS="${PROJECT_SOURCE_DIR}/bench/results")
 target_link_libraries(bench_decimation PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
+add_executable(bench_cascade bench_cascade.cpp)
+target_compile_options(bench_cascade PRIVATE ${SHELLNEWTON_WARNINGS})
+target_compile_definitions(bench_cascade PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+target_link_libraries(bench_cascade PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
