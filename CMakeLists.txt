@@ -98,6 +98,9 @@ add_library(shellnewton_lib SHARED
   src/io/output.cpp
   src/io/vtk_series.cpp
   src/io/shell_pair.cpp
+  src/io/solved_path.cpp
+  src/multilevel/temporal.cpp
+  src/multilevel/cascade.cpp
   src/multilevel/simultaneous_quadrics.cpp
   src/multilevel/hierarchy.cpp
   src/multilevel/prolongation.cpp
@@ -132,7 +135,7 @@ target_link_libraries(shellnewton_lib PRIVATE shellnewton::mumps)
 # The command-line tool.
 add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp
                                src/cli/scene.cpp src/cli/solve_command.cpp src/cli/render_command.cpp
-                               src/cli/guarded_solve.cpp src/cli/decimate_command.cpp)
+                               src/cli/guarded_solve.cpp src/cli/decimate_command.cpp src/cli/cascade_settings.cpp)
 set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
 target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -67,8 +67,10 @@ class Hierarchy {
   /// Carries the shells of a path on level l (K+1 shells, end shells
   /// included) to level l+1: coarse vertices keep their positions, re-inserted
   /// ones follow the local deformation of their neighbourhood from the
-  /// level's start shell, fixed vertices take their prescribed positions, and
-  /// the end shells are level l+1's own.
+  /// reference shell that maps it best (the level's start shell, the linear
+  /// interpolation at k/K, or its end shell; exact for affine images of the
+  /// start shell), fixed vertices take their prescribed positions, and the
+  /// end shells are level l+1's own.
   std::vector<Vertices> prolongate(int l, const std::vector<Vertices>& coarse_shells) const;
 
  private:
