@@ -13,10 +13,10 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 option(SHELLNEWTON_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(SHELLNEWTON_BUILD_BENCH "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
 option(SHELLNEWTON_WERROR "Treat build warnings as errors" OFF)
-# The kernels are small fixed-size linear algebra: wide vector units (AVX2,
-# AVX-512) roughly halve their cost. A source build runs where it is built;
-# turn this off to build binaries for other machines.
-option(SHELLNEWTON_NATIVE "Optimise for the building machine (-march=native)" ON)
+# Off by default, so that a build runs on any x86-64 machine; on, the kernels
+# use the building machine's vector units (AVX2, FMA). The measured gain is
+# in docs/native_vs_portable.md.
+option(SHELLNEWTON_NATIVE "Optimise for the building machine (-march=native)" OFF)
 
 include(GNUInstallDirs)
 # Relative, so that an installed tree works wherever it is installed.
@@ -94,8 +94,7 @@ target_link_libraries(shellnewton_lib
   PUBLIC Eigen3::Eigen
   PRIVATE OpenMeshCore OpenMeshTools OpenMP::OpenMP_CXX
           shellnewton::cholmod shellnewton::ipopt
-          SUNDIALS::kinsol_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsolklu_shared
-          SUNDIALS::sunmatrixsparse_shared
+          SUNDIALS::kinsol_shared SUNDIALS::nvecserial_shared SUNDIALS::sunmatrixsparse_shared
           nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus ${CMAKE_DL_LIBS})
 target_link_libraries(shellnewton_lib PRIVATE shellnewton::mumps)
 

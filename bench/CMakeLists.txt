@@ -1,5 +1,3 @@
-find_package(benchmark REQUIRED)
-
 add_executable(bench_energy bench_energy.cpp)
 target_compile_options(bench_energy PRIVATE ${SHELLNEWTON_WARNINGS})
 target_compile_definitions(bench_energy PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data")

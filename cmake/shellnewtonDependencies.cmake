@@ -30,13 +30,18 @@ target_include_directories(shellnewton::mumps SYSTEM INTERFACE ${MUMPS_INCLUDE_D
 target_link_libraries(shellnewton::mumps INTERFACE ${DMUMPS_SEQ_LIBRARY})
 
 # The BLAS that CHOLMOD and MUMPS load is chosen by Debian's alternatives
-# (libblas.so.3). The reference BLAS makes supernodal factorisation several
-# times slower, so say which one is linked and refuse the reference one.
+# (libblas.so.3). Any optimised one will do (OpenBLAS, BLIS, MKL, ATLAS); the
+# reference BLAS (Debian's libblas3, in <libdir>/blas/) makes supernodal
+# factorisation several times slower, so it is accepted with a warning.
 find_library(SHELLNEWTON_SYSTEM_BLAS NAMES libblas.so.3 blas REQUIRED)
 get_filename_component(SHELLNEWTON_BLAS_LIBRARY "${SHELLNEWTON_SYSTEM_BLAS}" REALPATH)
-message(STATUS "BLAS behind CHOLMOD and MUMPS: ${SHELLNEWTON_BLAS_LIBRARY}")
-if(NOT SHELLNEWTON_BLAS_LIBRARY MATCHES "openblas")
-  message(FATAL_ERROR "libblas.so.3 resolves to ${SHELLNEWTON_BLAS_LIBRARY}, not OpenBLAS: "
-                      "install libopenblas-dev (apt-get install libopenblas-dev) or select it with "
-                      "update-alternatives --config libblas.so.3-x86_64-linux-gnu")
+get_filename_component(shellnewton_blas_folder "${SHELLNEWTON_BLAS_LIBRARY}" DIRECTORY)
+get_filename_component(shellnewton_blas_folder "${shellnewton_blas_folder}" NAME)
+if(shellnewton_blas_folder STREQUAL "blas" OR SHELLNEWTON_BLAS_LIBRARY MATCHES "refblas|netlib")
+  message(WARNING "libblas.so.3 resolves to the reference BLAS (${SHELLNEWTON_BLAS_LIBRARY}): "
+                  "CHOLMOD's and MUMPS' factorisations will be several times slower. Install an "
+                  "optimised BLAS (apt-get install libopenblas-dev) or select one with "
+                  "update-alternatives --config libblas.so.3-x86_64-linux-gnu")
+else()
+  message(STATUS "BLAS behind CHOLMOD and MUMPS: ${SHELLNEWTON_BLAS_LIBRARY}")
 endif()

@@ -15,9 +15,9 @@ SHELLNEWTON_PACKAGES=(
   build-essential cmake pkg-config
   libeigen3-dev libsuitesparse-dev coinor-libipopt-dev libsundials-dev libmumps-dev libmumps-seq-dev
   libopenmesh-dev libopenblas-dev
-  libgtest-dev libgmock-dev libbenchmark-dev
+  libgtest-dev
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev
-  python3-numpy python3-matplotlib python3-sympy
+  python3-numpy python3-matplotlib
 )
 
 # Asks dpkg first, so that nothing touches the network when all is there.
@@ -43,13 +43,17 @@ install_packages() {
 }
 
 # Configures (Release) with the given cmake options and builds; options after
-# "--" go to cmake --build (e.g. -- --target shellnewton_cli).
+# "--" go to cmake --build (e.g. -- --target shellnewton_cli). The build is
+# portable unless SHELLNEWTON_NATIVE=ON is set in the environment (both
+# scripts pass the same value, so they share one build of build/; see
+# docs/native_vs_portable.md for what -march=native gains).
 configure_and_build() {
   local configure=() build=()
   while (($#)) && [[ "$1" != -- ]]; do configure+=("$1"); shift; done
   (($#)) && shift
   build=("$@")
-  cmake -S "$SHELLNEWTON_ROOT" -B "$SHELLNEWTON_BUILD_DIR" -DCMAKE_BUILD_TYPE=Release "${configure[@]}"
+  cmake -S "$SHELLNEWTON_ROOT" -B "$SHELLNEWTON_BUILD_DIR" -DCMAKE_BUILD_TYPE=Release \
+    "-DSHELLNEWTON_NATIVE=${SHELLNEWTON_NATIVE:-OFF}" "${configure[@]}"
   cmake --build "$SHELLNEWTON_BUILD_DIR" --parallel "${SHELLNEWTON_JOBS:-$(build_jobs)}" "${build[@]}"
 }
 

@@ -95,8 +95,10 @@ class ExceptionTrap {
   std::exception_ptr caught_;
 };
 
-/// CHOLMOD and MUMPS run in OpenBLAS, whose thread pool does not follow
-/// OpenMP: gives it `threads` threads (0: leaves it alone).
+/// CHOLMOD and MUMPS call the BLAS that libblas.so.3 selects. When it is
+/// OpenBLAS, whose thread pool does not follow OpenMP, gives it `threads`
+/// threads (0: leaves it alone); with any other BLAS (found by dlsym, no
+/// link-time dependency) it does nothing.
 void set_blas_threads(int threads);
 
 /// One OpenBLAS thread while alive (process-wide; the previous count after),
