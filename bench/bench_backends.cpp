@@ -1,13 +1,13 @@
-// Every second-order backend on the scenes of issue "The other second-order
-// backends": the finger (fixed base, K = 8, η = 1e-4) and the cactus (fixed
-// bottom, K = 8, η = 1e-3), from the linear interpolation, to one common
-// tolerance ‖∇E‖ <= rtol · ‖∇E₀‖. Per run: status, iterations, Hessian
-// evaluations, linear solves, factorisations, Krylov iterations, wall time,
-// time per iteration, final ‖∇E‖ and path energy, and the time at which the
-// paper's criterion was met; per scene with a newton run, each run's wall
-// time over newton's (wall_ratio_to_newton; printed against the issue's
-// targets on the finger: ipopt <= 2, newton-cg <= 3). The histories go to
-// the JSON for the chart of ‖∇E‖ against wall time (plot_convergence.py).
+// Every second-order backend (docs/backends.md) on the finger (fixed base,
+// K = 8, η = 1e-4) and the cactus (fixed bottom, K = 8, η = 1e-3), from the
+// linear interpolation, to one common tolerance ‖∇E‖ <= rtol · ‖∇E₀‖. Per
+// run: status, iterations, Hessian evaluations, linear solves,
+// factorisations, Krylov iterations, wall time, time per iteration, final
+// ‖∇E‖ and path energy, and the time at which the paper's criterion was met;
+// per scene with a newton run, each run's wall time over newton's
+// (wall_ratio_to_newton; printed against the targets on the finger:
+// ipopt <= 2, newton-cg <= 3). The histories go to the JSON for the chart of
+// ‖∇E‖ against wall time (plot_convergence.py).
 //
 //   bench_backends [--data DIR] [--out DIR] [--threads N] [--rtol R]
 //                  [--scenes finger,cactus] [--backends newton,newton-cg,kinsol,kinsol-krylov,ipopt]
@@ -84,7 +84,7 @@ void write_json(const std::string& out, int threads, double rtol, double minutes
   std::ofstream(out + "/bench_backends.json") << all.dump(1) << '\n';
 }
 
-// The issue's targets on the finger, as multiples of newton's wall time.
+// The speed targets on the finger, as multiples of newton's wall time.
 double target_ratio(const std::string& scene, const std::string& backend) {
   if (scene != "finger") return 0.0;
   return backend == "ipopt" ? 2.0 : backend == "newton-cg" ? 3.0 : 0.0;

@@ -1,5 +1,5 @@
 // Benchmark of the path energy, its gradient and its Hessian assembly on the
-// finger (SPEC §2; issue "exact discrete shell energy"): K = 8, η = 1e-4,
+// finger (paper eq. 11; docs/model.md): K = 8, η = 1e-4,
 // linear interpolation finger0 → finger1, with 1 and 2 threads, with and
 // without the fixed base. Prints a table and writes JSON and CSV.
 //

@@ -1,5 +1,4 @@
-// Benchmark of the Newton backend on the finger with fixed base (issue
-// "Solve the path problem"): K = 8, η = 1e-4, from the linear interpolation,
+// Benchmark of the Newton backend on the finger with fixed base: K = 8, η = 1e-4, from the linear interpolation,
 // to ‖∇E‖ <= 1e-9 ‖∇E₀‖ (or until no step decreases E any more: the
 // round-off floor of ‖∇E‖). Reports iterations and time to the paper's
 // criterion and to the tight tolerance, the time per iteration split into

@@ -1,5 +1,5 @@
 // Benchmark of the quasi-Newton backends dfp and lbfgs on the finger with
-// fixed base (issue "reference methods"): K = 8, η = 1e-4, from the linear
+// fixed base (dfp is the paper's method): K = 8, η = 1e-4, from the linear
 // interpolation, to the paper's criterion ‖∇E‖² < 1e-8·K·n, each run capped
 // at a wall-clock limit (through the progress callback: status
 // "interrupted" then says where it stood). The runs go concurrently, one

@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """Chart of bench_energy.json: time of E, grad E and the Hessian assembly on the
-finger (K = 8), per thread count, against the issue's targets.
+finger (K = 8), per thread count, against the speed targets on 2 threads
+(grad E 20 ms, Hessian 100 ms).
 
     /usr/bin/python3 bench/plot_energy.py RESULTS_DIR
 """

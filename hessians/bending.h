@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The bending term of one face (paper eqs. 14, 15; SPEC §1):
+/// The bending term of one face (paper eqs. 14, 15; docs/model.md):
 ///   W = ‖B − B̄‖_F² |T̄|,   B = 1/(8|T̄|²) Σ_i (II_j + II_k − II_i) t̄_i ⊗ t̄_i,
 /// B̄ likewise with the undeformed ĪI. Since t̄_i · t̄_l = ē_i · ē_l, with
 /// c_i = Δ_j + Δ_k − Δ_i (Δ = II − ĪI) this is

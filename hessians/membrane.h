@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The membrane term of one triangle (paper eqs. 8, 12, 13; SPEC §1):
+/// The membrane term of one triangle (paper eqs. 8, 12, 13; docs/model.md):
 ///   W = |T̄| · ( μ/2 tr A + λ/4 det A − (2μ+λ)/4 log det A − μ − λ/4 ),
 /// with tr A = tr(Ḡ⁻¹G), det A = det G / det Ḡ, Ḡ and G the Gram matrices of
 /// the edges q1 − q0, q2 − q0 of the undeformed and the deformed triangle.

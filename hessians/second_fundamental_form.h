@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The discrete second fundamental form of one face (paper §6, SPEC §1):
+/// The discrete second fundamental form of one face (paper §6, docs/model.md):
 ///   II_k = 2 (N_{k+1} − N_{k+2}) · e_k,   e_k = q_{k+2} − q_{k+1}  (indices mod 3),
 /// with edge normals N_i = (n + n'_i) / |n + n'_i| (n the face's unit normal,
 /// n'_i the neighbour's across edge i) and N_i = n on a boundary edge.

@@ -1,6 +1,6 @@
 // The discrete second fundamental form and the bending kernel
 // (hessians/second_fundamental_form.h, hessians/bending.h) against finite
-// differences, the definitions of SPEC §1 / the paper's eq. (14), their
+// differences, the definitions of docs/model.md / the paper's eq. (14), their
 // invariances, and absent neighbours.
 
 #include <gtest/gtest.h>
@@ -81,7 +81,7 @@ std::vector<BendingCase> mesh_cases() {
 }
 
 // ---------------------------------------------------------------------------
-// Reference implementations, written from SPEC §1 without the kernels' algebra
+// Reference implementations, written from docs/model.md without the kernels' algebra
 
 Vec3 slot(const Vec<18>& q, int s) { return q.segment<3>(3 * s); }
 

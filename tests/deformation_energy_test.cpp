@@ -286,7 +286,7 @@ Sphere load_sphere(const std::string& file) {
 const std::vector<std::string> kSpheres{"sphere/unitSphere1.ply", "sphere/sphere_PLY_coarse0.ply",
                                         "sphere/unitSphere3.ply"};
 
-// The SPEC's sign convention needs outward normals: check the bundled spheres
+// The sign convention of II (docs/model.md) needs outward normals: check the bundled spheres
 // have them (positive enclosed volume, every face normal pointing away from
 // the centre). All three are outward, so none is reoriented below. On the
 // regular icospheres every II_k is then positive, close to |e_k|²/R. Not on

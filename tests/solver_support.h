@@ -135,10 +135,10 @@ inline double aligned_distance(const Vertices& a, const Vertices& b) {
 }
 
 
-/// The small scenes every backend is tested on (issue 4): a plate rolled up
+/// The small scenes every backend is tested on: a plate rolled up
 /// (no fixed vertices), a bent double square (no fixed vertices), and a
 /// sphere deformed along x (no fixed vertices): all three have the rigid
-/// near-null space of SPEC §2.
+/// near-null space of docs/model.md, "Rigid motions".
 struct SmallScene {
   std::string label;
   Scene scene;

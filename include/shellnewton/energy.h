@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// The discrete deformation energy W[M̄, M] = W_mem + η W_bend of SPEC §1
-/// (Heeren, Rumpf, Wardetzky, Wirth 2012, eqs. 8, 12–15) for one pair of
+/// The discrete deformation energy W[M̄, M] = W_mem + η W_bend (docs/model.md;
+/// Heeren, Rumpf, Wardetzky, Wirth 2012, eqs. 8, 12–15) for one pair of
 /// shells with the same connectivity.
 
 #include <Eigen/Core>
@@ -30,7 +30,7 @@ struct EnergyTerms {
   double total(double eta) const { return eta == 0.0 ? membrane : membrane + eta * bending; }
 };
 
-/// Per-face quantities of one pair (the per-face properties of SPEC §5 output).
+/// Per-face quantities of one pair (the face properties of a solve's shells, README "Output").
 struct FaceQuantities {
   Eigen::VectorXd w_mem;   ///< W_mem(A_T) |T̄|
   Eigen::VectorXd w_bend;  ///< ‖Q_T‖_F² |T̄| (not multiplied by η)

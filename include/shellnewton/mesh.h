@@ -1,7 +1,8 @@
 #pragma once
 /// @file
-/// Triangle meshes: a plain Eigen representation, file I/O (through OpenMesh),
-/// the topology the energies need, and input validation.
+/// Triangle meshes: a plain Eigen representation, file I/O (shellnewton's own
+/// PLY, OBJ and OFF readers and PLY writer, src/mesh/io.cpp), the topology the
+/// energies need, and input validation.
 
 #include <Eigen/Core>
 #include <string>
@@ -50,7 +51,7 @@ void write_ply(const std::string& path, const Mesh& mesh,
                const std::vector<FaceProperty>& face_properties = {});
 
 /// Edge-based connectivity of a consistently oriented, edge-manifold triangle mesh.
-/// Local convention (SPEC §1): edge i of a face is opposite its vertex i, from
+/// Local convention (docs/model.md): edge i of a face is opposite its vertex i, from
 /// vertex i+1 to vertex i+2 (mod 3).
 struct Topology {
   int num_vertices = 0;

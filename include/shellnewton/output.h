@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The output of a solve (SPEC §5): the K+1 shells of the path as binary PLY
+/// The output of a solve (README, "Output"): the K+1 shells of the path as binary PLY
 /// files with the per-face quantities of the step that leads to each shell,
 /// and a JSON report of the solve. The command line writes exactly this.
 
@@ -46,7 +46,7 @@ struct RunDescription {
   std::vector<LevelSummary> per_level;
 };
 
-/// The report (SPEC §5) of the solve that ended with unknowns `x` as one JSON
+/// The report (README, "Output") of the solve that ended with unknowns `x` as one JSON
 /// object: the problem (backend, steps, vertices, faces, eta, lambda, mu,
 /// fixed_vertices, levels), the summary (status, converged, message,
 /// iterations, evaluation counts, path_energy, gradient_norm, tolerances,

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The path energy E[M_1, …, M_{K−1}] = K Σ_k W[M_{k−1}, M_k] of SPEC §2 over
+/// The path energy E[M_1, …, M_{K−1}] = K Σ_k W[M_{k−1}, M_k] (paper eq. 11) over
 /// the free unknowns, with its gradient and exact sparse Hessian.
 
 #include <Eigen/Core>

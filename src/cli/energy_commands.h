@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The subcommands that evaluate energies of given shells (SPEC §5):
+/// The subcommands that evaluate energies of given shells (README, "energy, path-energy"):
 ///   shellnewton energy --undeformed A --deformed B [material] [--json]
 ///   shellnewton path-energy S0 S1 ... SK [material] [--json]
 

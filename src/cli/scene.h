@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The settings of `shellnewton solve` (SPEC §5) and the scene file that can
+/// The settings of `shellnewton solve` (README, "solve") and the scene file that can
 /// hold them: a TOML table whose keys are the option names without "--"
 /// (plus start-scale and end-scale). Options given on the command line
 /// override the scene.

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The subcommand that computes a discrete geodesic (SPEC §5), also the
+/// The subcommand that computes a discrete geodesic (README, "solve"), also the
 /// default when the first argument is not a subcommand:
 ///   shellnewton [solve] --start A --end B [options]
 ///   shellnewton [solve] SCENE.toml [options that override the scene]

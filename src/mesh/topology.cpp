@@ -15,7 +15,7 @@ namespace {
 
 [[noreturn]] void fail(const std::string& name, const std::string& reason) { throw InputError(name + ": " + reason); }
 
-/// Local edge i of a face, from corner i+1 to corner i+2 (SPEC §1), as a key of
+/// Local edge i of a face, from corner i+1 to corner i+2 (docs/model.md), as a key of
 /// its undirected edge.
 struct HalfEdge {
   std::int64_t key;  ///< low * num_vertices + high

@@ -1,113 +1,12 @@
 // The ipopt backend: Ipopt 3.11 (filter line search, inertia-corrected
 // Newton steps on the KKT system, factorised by MUMPS) on the exact gradient
-// of the path energy, with a semidefinite projection of its Hessian far from
-// the minimiser and the exact Hessian near it.
-//
-// Hessian phases (option shellnewton_hessian, registered beside Ipopt's:
-// projected-then-exact, the default, or exact). Far from the minimiser the
-// exact Hessian is indefinite and Ipopt's inertia correction factorises
-// H + δI for δ = 0, δ₀, 100 δ₀, … until the inertia is right (on the finger,
-// K = 8: 30 of 35 iterations, 77 factorisations), and the strongly shifted
-// step is short. So eval_h gives PathEnergy::projected_hessian plus newton's
-// shift β = 1e-8 · max |diag H| (its null space needs it): the inertia is
-// right at the first factorisation, and the record's regularization is β
-// (plus Ipopt's δ, if any). The switch is newton's rule, decided in the
-// intermediate callback for the next eval_h: exact after a projected step
-// with alpha_pr = 1; projected again after an exact step that needed an
-// inertia correction, until ‖∇E‖ has fallen below kRetryRatio times its
-// value at that step, or until a full projected step no longer halves ‖∇E‖
-// (the projection converges linearly; on double_square without this the
-// projected steps crawled at 1 % per iteration for 10 iterations). The last
-// steps are exact, so the limit and the quadratic tail are the exact
-// Hessian's; the projection only changes the path to it.
-//
-// The probe (indefiniteness_probe.h). An exact Hessian that Ipopt must
-// correct costs 2–3 MUMPS factorisations (δ = 0, then δ₀ and larger) for a
-// short step, where newton pays a few CG iterations for the same discovery.
-// So before eval_h hands an exact Hessian to Ipopt, preconditioned CG on
-// H d = −∇E looks for a direction with dᵀHd <= 0; if it meets one, H is
-// indefinite for certain and eval_h gives the projected Hessian instead, as
-// after a corrected exact step. CG that converges or stops at its limit
-// proves nothing, and the exact Hessian goes to Ipopt. In Newton's basin
-// (after an uncorrected exact step that cut ‖∇E‖ by kRetryRatio or more)
-// the exact Hessian goes to Ipopt unprobed. On the finger (K = 8) the probe
-// rejected 3 of the 6 exact Hessians it saw, within 2–7 CG iterations, and
-// none of the 3 it passed (nor the one in the basin) needed a correction:
-// 13 iterations, 17 factorisations and 3 inertia corrections became 10, 10
-// and 0, for probes of 0.10–0.23 s each (7 shell block factorisations and the
-// CG iterations; a MUMPS factorisation of the path Hessian takes 1.4–2 s).
-// With the diagonal as preconditioner CG found none of the three. The probe
-// runs when every shell is pinned by its fixed vertices or none is (the two
-// cases its preconditioner handles), and not with shellnewton_hessian=exact.
-// An exact step that Ipopt must still correct costs more than in newton
-// (δ = 0, at least one δ > 0, and a short step), so
-// first_hessian_perturbation is set relative to the Hessian's scale,
-// 1e-3 · max |diag H| at the start (Ipopt's 1e-4 assumes a scale of 1):
-// the finger's first correction without the probe needed δ ≈ 100 and took
-// 3 factorisations instead of 5. The start's Hessian, assembled for that,
-// is the one Ipopt's first eval_h gets.
-//
-// Rigid motions (the gauge). E is invariant under a rigid motion of each
-// interior shell that keeps its fixed vertices in place. Those motions form
-// the null space of {(t, ω) : t + ω × p = 0 for every fixed vertex p}: 6
-// dimensions without fixed vertices, 3 with one, 1 when all are collinear,
-// 0 for three or more non-collinear ones (rank decided by an SVD). For each
-// remaining generator v = (t + ω × (x_i⁰ − c))_i of shell k, with x⁰ the
-// start and c the centroid of its free vertices, the linear equality
-//     Σ_i v_i · (x_i − x_i⁰) = 0
-// is imposed: the translation rows keep the centroid, the rotation rows say
-// Σ_i (x_i⁰ − c) × (x_i − c) = 0, the stationarity condition of the
-// Procrustes (Kabsch) alignment of the shell onto its start. So the gauge
-// selects, among the rigidly moved copies of a minimiser, the one aligned
-// with the start, and it removes the 6(K−1)-dimensional near-null space from
-// the KKT matrix. The result does not depend on it: ∇E is orthogonal to the
-// rigid generators at x, which at an iterate near x⁰ span a space that meets
-// the complement of the constraint rows only in 0, so ∇E + Jᵀλ = 0 forces
-// λ = 0 and ∇E = 0; the multipliers vanish at the solution. The constraints
-// are linear and hold at the start, so every iterate satisfies them to
-// round-off and their Hessian is zero.
-//
-// Stopping. Ipopt's own tolerances are set out of reach (tol 1e-30, no
-// "acceptable" termination); the intermediate callback evaluates ‖∇E‖ at
-// the iterate Ipopt holds (ip_data->curr(), put back into our order by the
-// TNLPAdapter) and stops Ipopt (User_Requested_Stop) when it is <= the
-// tolerance, or when the progress callback says so. E = +∞ at a trial point
-// makes eval_f fail, and Ipopt cuts the step back. If the filter line search
-// fails Ipopt enters its restoration phase, which cannot help with linear
-// constraints that already hold: the callback stops it there and the solve
-// reports line_search_failed at the last regular iterate.
-//
-// Options. Ours (set first, any can be overridden through
-// SolverOptions::ipopt_options): MUMPS with PORD; no iterative refinement
-// unless the residual of a solve exceeds Ipopt's residual_ratio_max (MUMPS'
-// solves are backward stable, 2e-16 to 5e-15 on the finger Hessian in bench_ldlt;
-// Ipopt's default of one refinement step per solve cost 0.7 s on the
-// finger: median 19.8 against 19.1 s in three alternating runs, the same
-// ‖∇E‖ history to 1e-9); Ipopt's exact-Hessian mode (eval_h: the phase's
-// Hessian, above); the scaled first perturbation (above); a constant
-// constraint Jacobian; multipliers started at 0 (their value at the
-// solution; saves a least-squares solve); no output. mu_strategy and the
-// other barrier options do not matter: there are no bounds or inequalities.
-// MUMPS ordering: PORD (mumps_pivot_order 4). Its flop count (RINFOG(3),
-// the projected Hessian at the start, K = 8) is the lowest MUMPS has here:
-// finger 41 GFlop (CHOLMOD with METIS: 40) against 52 for SCOTCH, which
-// Ipopt's "auto" picks (METIS is not in this MUMPS), 59 AMF, 61 AMD and
-// QAMD; cactus 226 GFlop against SCOTCH 323 (CHOLMOD 269). Measured before
-// (finger, K = 3, exact Hessian throughout) and kept at Ipopt's defaults: mumps_scaling
-// 0, mumps_permuting_scaling 0, mumps_pivtol 0 and mumps_mem_percent 100
-// changed the CPU time by less than the noise; the inertia correction's
-// constants (default: 26 iterations, 52 factorisations): perturb_dec_fact
-// 0.1 gives 37 and 95, 0.6 gives 28 and 53, perturb_inc_fact 4 gives 27 and
-// 56.
-//
-// Counts: Ipopt's iterations are the summary's; an iteration whose Hessian
-// Ipopt regularised (regularization_size > 0) is an inertia correction; the
-// numeric MUMPS factorisations are counted from Ipopt's linear-algebra log
-// (a journal of our own); linear solves are not reported by Ipopt and stay 0;
-// hessian_evaluations include the exact Hessians the probe rejected (at most
-// two Hessians an iteration); krylov_iterations are the probe's CG iterations
-// (its shell block factorisations are not counted: factorizations are the
-// KKT matrix's).
+// of the path energy. eval_h gives a semidefinite projection of the Hessian
+// far from the minimiser and the exact Hessian near it, the exact one only
+// when a short CG probe finds no negative curvature (option
+// shellnewton_hessian; indefiniteness_probe.h). Linear gauge constraints
+// align each interior shell with its start, removing the rigid motions;
+// the intermediate callback stops Ipopt on shellnewton's test of ‖∇E‖. The
+// design and the measurements behind it: docs/backends.md, "ipopt".
 
 #include <coin/IpIpoptApplication.hpp>
 #include <coin/IpIpoptCalculatedQuantities.hpp>
@@ -139,7 +38,7 @@ using Ipopt::Index;
 using Ipopt::Number;
 
 // ---------------------------------------------------------------------------
-// The gauge: J (x − x⁰) = 0, J sparse with constant entries (see the top).
+// The gauge: J (x − x⁰) = 0, J sparse with constant entries (docs/backends.md, "ipopt").
 
 struct Gauge {
   int rows = 0;
@@ -208,7 +107,8 @@ std::string one_line(std::string text) {
 
 // ---------------------------------------------------------------------------
 // A journal that keeps Ipopt's last error line and counts MUMPS's numeric
-// factorisations (Ipopt logs each at J_MOREDETAILED in J_LINEAR_ALGEBRA).
+// factorisations (Ipopt logs each at J_MOREDETAILED in J_LINEAR_ALGEBRA; its
+// 3.11 interface offers no other count: docs/backends.md, "ipopt", Counts).
 
 class LogJournal : public Ipopt::Journal {
  public:
@@ -374,7 +274,7 @@ class PathProblem : public Ipopt::TNLP {
     return hessian_scale_;
   }
 
-  // The phase for the next Hessian (see the top): exact after a full
+  // The phase for the next Hessian (docs/backends.md): exact after a full
   // projected step once ‖∇E‖ is below retry_below_ or the projection has
   // stopped paying (the step did not halve ‖∇E‖); projected again after an
   // exact step that needed an inertia correction.
@@ -582,8 +482,8 @@ void set_options(Ipopt::IpoptApplication& app, const SolverOptions& options) {
       {"hessian_approximation", "exact"},
       {"jac_c_constant", "yes"},       // the gauge is linear
       {"constr_mult_init_max", "0"},  // λ = 0 at the start, as at the solution: no least-squares solve
-      {"mumps_pivot_order", "4"},     // PORD: the fewest flops (see the top)
-      {"min_refinement_steps", "0"},  // refine only when the residual asks for it (see the top)
+      {"mumps_pivot_order", "4"},     // PORD: the fewest flops (docs/backends.md)
+      {"min_refinement_steps", "0"},  // refine only when the residual asks for it (docs/backends.md)
       // Stopping is ours (the callback): Ipopt's own tests are out of reach.
       {"tol", "1e-30"},
       {"acceptable_iter", "0"},
@@ -627,7 +527,7 @@ const char* status_name(Ipopt::ApplicationReturnStatus status) {
 
 // An application whose console is silent while the options are set
 // (Initialize() then gives the console the print_level), with
-// shellnewton's own option (see the top) registered beside Ipopt's.
+// shellnewton's own option (shellnewton_hessian) registered beside Ipopt's.
 Ipopt::SmartPtr<Ipopt::IpoptApplication> silent_application() {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
   app->Jnlst()->GetJournal("console")->SetAllPrintLevels(Ipopt::J_NONE);

@@ -1,77 +1,12 @@
 // SUNDIALS KINSOL on ∇E = 0: Newton's method for the stationary points of
-// E with the exact Hessian as Jacobian and KINSOL's line search
-// (KIN_LINESEARCH, on ½‖∇E‖²). Two linear solvers (SolverOptions::
-// kinsol_linear_solver):
-//
-// direct: a custom SUNLinearSolver that solves J p = −F exactly: CHOLMOD's
-//   supernodal LLᵀ of J when J is positive definite, else MUMPS' multifrontal
-//   LDLᵀ with pivoting (SparseLdlt; a zero pivot is reported as an error) of
-//   the same, indefinite J. A root finder may use the indefinite Jacobian,
-//   and must: KINSOL's line search takes a direct solve as exact (slope
-//   −‖F‖² of ½‖F‖²), which holds for any nonsingular J but not for a Hessian
-//   shifted into positive definiteness, whose direction need not descend on
-//   ½‖F‖² at all. The exact Newton step is also what lets the backend land
-//   on (and report) saddles. Both factorisations are analysed once. KLU
-//   (SUNLinSol_KLU, default ordering) on the full Hessian was measured on
-//   the finger (32739 unknowns): its first factorisation had not finished
-//   after 4 CPU minutes and 1.9 GB, where CHOLMOD takes ~0.7 s. Eigen's
-//   simplicial LDLᵀ, used before MUMPS, took ~65 CPU s per factorisation.
-//   LLᵀ first still pays (bench_ldlt and the finger run, CPU seconds on one
-//   thread): where J is indefinite CHOLMOD stops at the first negative pivot
-//   after 0.04–0.06 s, 2 % of MUMPS' 2.1–2.5 s; where it is positive
-//   definite its 1.6 s save a third. MUMPS' ordering is PORD, the fewest
-//   flops there (46 GFlop; AMF 62, SCOTCH 68, AMD 86). What remains is the
-//   direction: far from the solution the exact Newton direction of the
-//   indefinite J (266 negative eigenvalues on the finger at the start) is a
-//   poor one for ½‖F‖². On the finger the direct variant converges to
-//   newton's minimum (E equal to 15 digits) in 76 iterations where newton
-//   takes 11: J is indefinite in 68 of them, the median line-search step of
-//   the first 50 is 0.013 (‖∇E‖ 1.99 → 1.13), full steps come only in the
-//   last 6, and the iterations, not the factorisations, are the cost.
-// krylov: SPGMR, right-preconditioned, on exact Hessian–vector products
-//   (jtimes: the upper triangle assembled at the linearisation point, applied
-//   as a symmetric sparse product; no differencing). Preconditioner: CHOLMOD
-//   of the Hessian shifted into positive definiteness (τ, 4τ, 16τ, … as in
-//   the newton backend), refreshed only when the previous Newton system took
-//   more than kRefreshAfter Krylov iterations: near the solution the Hessian
-//   changes little and one factorisation serves several iterations.
-//
-// Rigid motions. With fewer than three fixed vertices E is invariant under a
-// rigid motion of every interior shell, and the Jacobian is singular at the
-// solution. Both variants use J = H + σI with the Levenberg shift
-// σ = c ‖∇E‖ / r (r: RMS radius of the start shell). The translations are
-// exact null vectors of H, the rotations' Rayleigh quotients are at most
-// about ‖∇E‖ / r in magnitude (H (ω×x) = ω×∇E), so σ lifts them off zero;
-// σ ∝ ‖∇E‖ keeps the convergence quadratic. The shift changes the path to
-// the root, never the root. c = 0.1 by measurement on the small scenes
-// (iterations plate K=3 direct/krylov, double square K=3 direct/krylov,
-// sphere K=2 direct/krylov): c = 2: 24/34/92/>100/4/5; 1: 23/24/73/89/4/5;
-// 0.1: 18/27/57/65/3/5; 0.01: near-singular systems (1031 residual
-// evaluations on the plate); 0: 37/49/56/56/3/5. With three or more fixed
-// vertices there are no rigid modes and σ = 0.
-//
-// Stopping. KINSOL's own tests are disabled (fnormtol is the smallest
-// positive double, scsteptol machine epsilon): our criterion ‖∇E‖₂ <=
-// tolerance decides. It is checked where KINSOL starts each nonlinear
-// iteration, in the Jacobian (direct) or preconditioner (krylov) setup, which
-// KINSetMaxSetupCalls(1) makes run at every iterate: there the Hessian is
-// assembled, the iteration recorded, and the solve stopped (by failing the
-// setup) when converged or interrupted. KINSOL's iteration limit is
-// max_iterations; the last iterate is recorded after KINSol returns.
-//
-// Collapsed triangles (E = +∞): the residual returns a recoverable error.
-// KINSOL then halves the full Newton step (at most 5 times); a collapse at a
-// later trial point of its line search is fatal to KINSOL (KIN_SYSFUNC_FAIL)
-// and reported as line_search_failed.
-//
-// Minimum or saddle. KINSOL's iterates need not decrease E (the message
-// reports how often E rose, and for direct in how many Newton systems J was
-// indefinite), and a root of ∇E may be a saddle. At a point meeting the
-// tolerance, CHOLMOD factorises H + δI, δ = σ + 1e-8 max|diag H| (σ covers
-// the rigid near-null modes): one LLᵀ, the cheapest test where the answer is
-// the usual "minimum". If that is not positive definite the status is
-// saddle, and one LDLᵀ of H + δI gives its index, the number of negative
-// eigenvalues (a ladder of Cholesky shifts would only bracket the smallest).
+// E with the exact Hessian as Jacobian and KINSOL's line search on ½‖∇E‖².
+// Linear solvers (SolverOptions::kinsol_linear_solver): direct, a custom
+// SUNLinearSolver that solves with the exact, possibly indefinite Hessian
+// (CHOLMOD LLᵀ, MUMPS LDLᵀ when that fails), or krylov, SPGMR on exact
+// Hessian products preconditioned by CHOLMOD. A Levenberg shift ∝ ‖∇E‖ lifts
+// the rigid motions; shellnewton's test of ‖∇E‖ stops the solve; the end
+// point's inertia tells a minimum from a saddle. The design and the
+// measurements behind it: docs/backends.md, "kinsol".
 
 #include <kinsol/kinsol.h>
 #include <kinsol/kinsol_ls.h>
@@ -99,7 +34,7 @@ namespace {
 
 constexpr int kKrylovDimension = 50;  // SPGMR's maxl (no restarts)
 constexpr int kRefreshAfter = 10;     // Krylov iterations of a solve beyond which the preconditioner is refactorised
-constexpr double kRigidShiftFactor = 0.1;  // c in σ = c ‖∇E‖ / r (see above)
+constexpr double kRigidShiftFactor = 0.1;  // c in σ = c ‖∇E‖ / r (docs/backends.md)
 constexpr int kMaxShiftIncreases = 40;
 constexpr double kEnergyRoundOff = 1e-13;  // relative: rises of E below this are round-off
 

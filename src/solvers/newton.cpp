@@ -1,71 +1,11 @@
 // Line-search Newton, factorised with CHOLMOD: on a semidefinite projection
-// of the Hessian far from the solution, on the exact Hessian near it.
-//
-// Projected phase. Far from the minimiser the exact Hessian is indefinite,
-// and making H + τI positive definite takes a large shift τ, found by failed
-// factorisations (each as costly as a successful one), which turns the step
-// into a short gradient-like one. So the iteration starts on the projected
-// Hessian (PathEnergy::projected_hessian: semidefinite element by element),
-// factorised with the shift β = 1e-8 · max |diag H| that its null space
-// (the translations of the shells, among others) needs: it succeeds at the
-// first attempt. It converges fast far from the minimiser, but only linearly
-// near it (the projection drops curvature the exact Hessian has). After a
-// full projected step (t = 1) the exact Hessian takes over: the tail
-// converges quadratically, and the limit is the exact minimiser (the
-// projection only changes the path to it).
-//
-// Exact phase with fixed vertices. There is no rigid near-null space, so an
-// exact Hessian that Cholesky rejects without a shift is indefinite: that
-// iteration steps with the projected Hessian instead (one failed
-// factorisation, one more assembly) and is back in the projected phase,
-// which tries the exact Hessian again only once ‖∇E‖ has fallen below
-// kRetryRatio times its value at the failed try (fewer failed
-// factorisations; the minimiser's basin is approached meanwhile).
-//
-// Exact phase without fixed vertices. The Hessian has a 6(K−1)-dimensional
-// near-null space of rigid motions of the interior shells (SPEC §2), whose
-// eigenvalues are O(‖∇E‖) of either sign, so the unshifted Hessian is rarely
-// positive definite. H + τI is factorised with the first shift of the
-// sequence τ₀, τ₁ = max(4τ₀, ρ), 4τ₁, 16τ₁, … for which Cholesky succeeds
-// (after Nocedal & Wright, Alg. 3.3; the factor 4 trades a slightly larger
-// shift for fewer failed factorisations). ρ = 0.1 ‖∇E‖ / r, r the RMS
-// radius of the start shell, is the scale of the rotations' Rayleigh
-// quotients (H (ω×x) = ω×∇E): starting the ladder at β instead cost the
-// finger without fixed vertices 17 factorisations (12 failed) where this
-// takes 12. The start τ₀ is 0 unless the previous iteration
-// needed a shift τ; then τ₀ = τ · min(1/4, ‖∇E_k‖/‖∇E_{k−1}‖) (0 once below
-// β). The shift follows ‖∇E‖ down and the iteration keeps converging
-// quadratically (as Levenberg–Marquardt with a shift ∝ ‖∇E‖). Rigid motions
-// leave E unchanged and ∇E is orthogonal to them, so the shifted (or
-// projected) step has no rigid component to speak of and the result does not
-// depend on the treatment.
-//
-// Reusing factorisations. On the finger (32 739 unknowns) a factorisation
-// costs about as much as 30 solves with it (1.0 s against 0.032 s, plus
-// 0.004 s for a product with H). So each Newton system (H + τI) d = −∇E is
-// first solved by CG preconditioned with the last factorisation, of an
-// earlier iterate's Hessian (projected or exact): the Hessian changes little
-// from one iterate to the next, and a few CG iterations suffice. CG stops at
-// the relative residual of Eisenstat & Walker's forcing term (their choice
-// 2: η = 0.9 (‖∇E_k‖/‖∇E_{k−1}‖)², safeguarded, at most kMaxForcing), loose
-// far from the minimiser and ~‖∇E‖ near it, so the convergence stays
-// quadratic. Only when CG has not converged within kMaxReuseIterations is
-// H + τI factorised anew, and that factorisation serves the next iterations.
-// CG meeting negative curvature of the exact Hessian is treated as the
-// failed factorisation above: with fixed vertices the step uses the
-// projected Hessian; without, H + τI is factorised with increasing shifts.
-// A failed factorisation leaves nothing to reuse. Measured on the finger
-// (K = 8, fixed base): 2 factorisations and 117 CG iterations in 14
-// iterations, against 14 factorisations in 11 iterations without reuse.
-//
-// Line search: backtracking with the Armijo condition (c1 = 1e-4) and
-// safeguarded quadratic interpolation; a trial point with E = +∞ (a collapsed
-// triangle) is rejected by halving the step, so no accepted iterate leaves
-// the domain. Close to the minimiser E stops resolving the decrease of a
-// step (it is O(‖∇E‖²), below the round-off of E) long before ‖∇E‖ reaches
-// its own floor; there a step whose energy change is within round-off is
-// judged by ‖∇E‖ instead, and accepted if it decreases it. When neither E
-// nor ‖∇E‖ can be decreased, the solve reports line_search_failed.
+// of the Hessian far from the solution, on the exact Hessian near it. Each
+// Newton system is first solved by CG preconditioned with the last
+// factorisation, and factorised anew only when CG needs too many iterations;
+// indefinite exact Hessians fall back to the projected one (fixed vertices)
+// or to a shift ladder ∝ ‖∇E‖ (rigid motions); Armijo backtracking that judges
+// steps by ‖∇E‖ where E no longer resolves them. The design and the
+// measurements behind it: docs/backends.md, "newton".
 
 #include <algorithm>
 #include <cmath>

@@ -1,68 +1,9 @@
-// Trust-region Newton with Steihaug–Toint truncated CG on the exact Hessian.
-//
-// Outer iteration (Nocedal & Wright, Alg. 4.1). At an iterate x the exact
-// Hessian H is assembled once; the step s approximately minimises the model
-// m(s) = ∇Eᵀs + ½ sᵀHs in the trust region ‖s‖_M <= Δ by preconditioned
-// truncated CG (steihaug_cg.h: products with H, negative curvature followed
-// to the boundary). The ratio ρ = (E(x) − E(x + s)) / −m(s) decides: a step
-// with ρ <= 1e-4 or E(x + s) = +∞ (a collapsed triangle) is rejected and x
-// kept (no new Hessian: the next CG solve reuses H and the preconditioner);
-// ρ < 1/4 shrinks the region to Δ = ‖s‖_M / 4 (not Δ / 4: an interior step
-// would otherwise be recomputed unchanged); ρ > 3/4 with s on the boundary
-// doubles Δ (no upper bound: growth is by factors of 2 and only after a
-// very good step). Δ₀ = ‖M⁻¹∇E‖_M, the length of the preconditioned
-// steepest-descent step. Every trial, rejected or not, is an iteration.
-//
-// Inner tolerance: CG stops when ‖r‖_{M⁻¹} <= η_k ‖∇E‖_{M⁻¹} with the forcing
-// term η_k = min(1/2, sqrt(‖∇E‖)) (N&W §7.1), which makes the tail
-// superlinear (order 1.5) while early, inexact steps stay cheap.
-//
-// Preconditioner (shell_preconditioner.h). One sparse Cholesky factor per
-// interior shell of its diagonal block, L_k L_kᵀ = H_kk + τ_k I (CHOLMOD,
-// supernodal; one analysis with a METIS ordering shared by all shells; blocks
-// factorised in parallel over the shells, OpenBLAS on one thread meanwhile;
-// τ_k the smallest of a geometric sequence for which the factor exists, the
-// rule is in shell_preconditioner.cpp); the path Hessian itself is never
-// factorised.
-// Block Jacobi, M = diag(H_kk + τ_k I), leaves the coupling of neighbouring
-// shells out: H ≈ K T ⊗ A for a time Laplacian T, so a motion that is
-// smooth in time has sᵀHs ≈ (1 − cos(π/K)) sᵀMs, and the M-norm region
-// then cuts such steps (the bulk of the path's motion) short by up to
-// 1/(1 − cos(π/K)) ≈ 13 for K = 8. The default therefore couples the block
-// factors in time, M = L (T/2 ⊗ I) Lᵀ (exact when neighbouring blocks are
-// alike, ∂₁∂₂W ≈ −∂₂²W), at the cost of block Jacobi: on the finger (K = 8)
-// it converged in 28 iterations where block Jacobi had not after 100. (The
-// approximation is cruder where neighbouring shells are rotated against each
-// other: at the minimiser of the plate, K = 6, CG needs 21 iterations with
-// it, 13 with block Jacobi, 462 with the diagonal; newton_cg_test.) The
-// ordering matters to the coupling, which compares factors: on the finger
-// CHOLMOD's AMD gave 61 iterations and 513 block factorisations, METIS 28
-// and 222 (Eigen's simplicial LLᵀ with its AMD, used before: 36 and 274).
-//
-// Rigid motions. Without fixed vertices E is invariant under an independent
-// rigid motion of every interior shell: ∇E is orthogonal to the 6 rigid
-// modes of each shell (exactly), H nearly annihilates them (exactly for
-// translations), and the shell blocks are singular. The preconditioner
-// includes the orthogonal projection P onto the complement of each shell's
-// rigid modes at x: it applies P M⁻¹ P. CG then runs in that
-// complement (every search direction is in the range of P), on a consistent
-// system since ∇E is in it too; the step has no first-order rigid
-// component, and the result cannot depend on one. The trust region bounds
-// the steps besides. With fixed vertices (assumed to pin every shell: at
-// least three non-collinear) there are no rigid modes and P = I.
-//
-// Round-off. Near the minimiser the model decrease falls below the round-off
-// of E; when both it and |E(x) − E(x + s)| are below 1e-12 |E|, the actual
-// decrease is taken from the trapezoid rule −½ (∇E(x) + ∇E(x + s))ᵀs
-// (exact up to O(‖s‖³)) and the step must also reduce ‖∇E‖. When a
-// rejected step is too small to change x (max |s_i| <= 1e-15 max |x_i|:
-// the region has shrunk that far, or ∇E is at its round-off floor), no step
-// decreases E or ‖∇E‖ any more: line_search_failed.
-//
-// Counts: krylov_iterations = CG iterations (one product with H each),
-// linear_solves = truncated CG solves (one per iteration), factorizations =
-// block factorisations, failed ones (shift too small) included. The record's
-// step_length is the radius Δ_k (in the M-norm) of the iteration's subproblem.
+// Trust-region Newton with Steihaug–Toint truncated CG on the exact Hessian
+// (Nocedal & Wright, Alg. 4.1; steihaug_cg.h), preconditioned by one CHOLMOD
+// factor per interior shell, coupled in time (shell_preconditioner.h); the
+// path Hessian is never factorised. Rigid motions are projected out of the
+// preconditioner. The design and the measurements behind it:
+// docs/backends.md, "newton-cg".
 
 #include <algorithm>
 #include <cmath>
