@@ -1,7 +1,8 @@
 // Benchmark of the path energy, its gradient and its Hessian assembly on the
 // finger (paper eq. 11; docs/model.md): K = 8, η = 1e-4,
 // linear interpolation finger0 → finger1, with 1 and 2 threads, with and
-// without the fixed base. Prints a table and writes JSON and CSV.
+// without the fixed base: medians of the wall and CPU time. Prints a table
+// and writes JSON and CSV.
 //
 //   bench_energy [--data DIR] [--out DIR] [--repeats N]
 
@@ -9,6 +10,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <fstream>
 #include <functional>
@@ -21,15 +23,28 @@
 
 namespace {
 
-double median_seconds(int repeats, const std::function<void()>& work) {
-  std::vector<double> t;
-  for (int r = 0; r < repeats; ++r) {
-    const auto start = std::chrono::steady_clock::now();
-    work();
-    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
-  }
+// Medians over the repeats of the wall time and of the process's CPU time
+// (all threads). On one thread the CPU time is the work's own, little
+// disturbed by other processes on a shared machine.
+struct Timing {
+  double wall = 0.0, cpu = 0.0;
+};
+
+double median(std::vector<double> t) {
   std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
   return t[t.size() / 2];
+}
+
+Timing median_seconds(int repeats, const std::function<void()>& work) {
+  std::vector<double> wall, cpu;
+  for (int r = 0; r < repeats; ++r) {
+    const auto start = std::chrono::steady_clock::now();
+    const std::clock_t cpu_start = std::clock();
+    work();
+    cpu.push_back(static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC);
+    wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  }
+  return {median(wall), median(cpu)};
 }
 
 }  // namespace
@@ -48,7 +63,7 @@ int main(int argc, char** argv) {
 
   nlohmann::json results = nlohmann::json::array();
   std::ofstream csv(out + "/bench_energy.csv");
-  csv << "scene,threads,unknowns,hessian_nnz_upper,energy_s,gradient_s,hessian_s\n";
+  csv << "scene,threads,unknowns,hessian_nnz_upper,energy_s,gradient_s,hessian_s,energy_cpu_s,gradient_cpu_s,hessian_cpu_s\n";
   std::printf("%-12s %7s %9s %12s %11s %11s %11s\n", "finger K=8", "threads", "unknowns", "nnz(upper)", "E [ms]",
               "grad [ms]", "Hess [ms]");
   for (const bool fixed_base : {false, true}) {
@@ -59,22 +74,26 @@ int main(int argc, char** argv) {
     path.hessian(x, hessian);  // allocate the pattern once, as a solver does
     for (const int threads : {1, 2}) {
       path.set_threads(threads);
-      const double t_energy = median_seconds(repeats, [&] { path.energy(x); });
-      const double t_gradient = median_seconds(repeats, [&] { path.gradient(x, grad); });
-      const double t_hessian = median_seconds(repeats, [&] { path.hessian(x, hessian); });
+      const Timing t_energy = median_seconds(repeats, [&] { path.energy(x); });
+      const Timing t_gradient = median_seconds(repeats, [&] { path.gradient(x, grad); });
+      const Timing t_hessian = median_seconds(repeats, [&] { path.hessian(x, hessian); });
       const std::string scene = fixed_base ? "fixed base" : "all free";
       std::printf("%-12s %7d %9ld %12ld %11.2f %11.2f %11.2f\n", scene.c_str(), threads, long(x.size()),
-                  long(hessian.nonZeros()), 1e3 * t_energy, 1e3 * t_gradient, 1e3 * t_hessian);
-      csv << scene << ',' << threads << ',' << x.size() << ',' << hessian.nonZeros() << ',' << t_energy << ','
-          << t_gradient << ',' << t_hessian << '\n';
+                  long(hessian.nonZeros()), 1e3 * t_energy.wall, 1e3 * t_gradient.wall, 1e3 * t_hessian.wall);
+      csv << scene << ',' << threads << ',' << x.size() << ',' << hessian.nonZeros() << ',' << t_energy.wall << ','
+          << t_gradient.wall << ',' << t_hessian.wall << ',' << t_energy.cpu << ',' << t_gradient.cpu << ','
+          << t_hessian.cpu << '\n';
       results.push_back({{"scene", scene},
                          {"threads", threads},
                          {"unknowns", x.size()},
                          {"hessian_nnz_upper", hessian.nonZeros()},
                          {"hessian_nnz_full", 2 * hessian.nonZeros() - x.size()},
-                         {"energy_seconds", t_energy},
-                         {"gradient_seconds", t_gradient},
-                         {"hessian_seconds", t_hessian},
+                         {"energy_seconds", t_energy.wall},
+                         {"gradient_seconds", t_gradient.wall},
+                         {"hessian_seconds", t_hessian.wall},
+                         {"energy_cpu_seconds", t_energy.cpu},
+                         {"gradient_cpu_seconds", t_gradient.cpu},
+                         {"hessian_cpu_seconds", t_hessian.cpu},
                          {"repeats", repeats}});
     }
   }
