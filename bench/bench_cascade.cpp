@@ -170,7 +170,7 @@ const nlohmann::json* best_cascade(const nlohmann::json& runs, const std::string
   return best;
 }
 
-/// The targets on the finger, from this invocation's runs.
+/// The cascade's targets on the finger (docs/multilevel.md), from this invocation's runs.
 nlohmann::json judge_targets(const nlohmann::json& runs) {
   nlohmann::json targets = nlohmann::json::array();
   auto add = [&](const std::string& name, bool measured, double value, double limit, const std::string& detail) {
