@@ -73,7 +73,10 @@ class PathEnergy {
                            Eigen::VectorXd* grad = nullptr) const;
   /// The sparsity pattern of the Hessian's upper triangle (values zero). It
   /// is the same for every x, so factorisations can reuse their ordering.
+  /// Built on the first call and kept (12 bytes per entry).
   const Eigen::SparseMatrix<double>& hessian_pattern() const;
+  /// The number of entries of that pattern (without building it).
+  Eigen::Index hessian_nonzeros() const;
 
  private:
   struct Impl;

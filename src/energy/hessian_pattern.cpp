@@ -1,6 +1,9 @@
 #include "energy/hessian_pattern.h"
 
 #include <algorithm>
+#include <limits>
+#include <shellnewton/errors.h>
+#include <string>
 
 namespace shellnewton::detail {
 namespace {
@@ -35,6 +38,46 @@ std::vector<std::vector<int>> color_faces(const std::vector<FaceStencil>& stenci
 }
 
 }  // namespace
+
+std::int64_t checked_hessian_nonzeros(const std::vector<int>& degree, int steps) {
+  // Per free vertex b with d neighbours (itself included, d − 1 of them
+  // others, half of those below b on average over the shell: the relation is
+  // symmetric): its 3 columns in shell k hold 3·3d rows of shell k − 1 when
+  // k >= 2, 3·3 rows per neighbour a < b and 1 + 2 + 3 of its own.
+  std::int64_t sum_degree = 0;
+  for (int d : degree) sum_degree += d;
+  const std::int64_t free = static_cast<std::int64_t>(degree.size());
+  const std::int64_t shells = std::max(steps - 1, 0), coupled = std::max(steps - 2, 0);
+  const std::int64_t nonzeros = coupled * 9 * sum_degree + shells * (9 * (sum_degree - free) / 2 + 6 * free);
+  if (nonzeros > std::numeric_limits<int>::max())
+    throw InputError("the path Hessian would have " + std::to_string(nonzeros) +
+                     " entries in its upper triangle, more than the 2^31 - 1 that its 32-bit indices address (" +
+                     std::to_string(free) + " free vertices, " + std::to_string(steps) + " steps)");
+  return nonzeros;
+}
+
+Eigen::SparseMatrix<double> HessianLayout::pattern() const {
+  Eigen::SparseMatrix<double> m(size, size);
+  m.resizeNonZeros(nonzeros());
+  std::copy(outer.begin(), outer.end(), m.outerIndexPtr());
+  int* inner = m.innerIndexPtr();
+  for (int k = 1; k < steps; ++k)
+    for (int b = 0; b < num_free; ++b)
+      for (int c = 0; c < 3; ++c) for_each_row(k, b, c, [&inner](Eigen::Index r) { *inner++ = static_cast<int>(r); });
+  std::fill(m.valuePtr(), m.valuePtr() + m.nonZeros(), 0.0);
+  return m;
+}
+
+bool HessianLayout::same_pattern(const Eigen::SparseMatrix<double>& m) const {
+  if (m.rows() != size || m.cols() != size || !m.isCompressed() || m.nonZeros() != nonzeros()) return false;
+  if (!std::equal(outer.begin(), outer.end(), m.outerIndexPtr())) return false;
+  const int* inner = m.innerIndexPtr();
+  bool same = true;
+  for (int k = 1; k < steps && same; ++k)
+    for (int b = 0; b < num_free && same; ++b)
+      for (int c = 0; c < 3; ++c) for_each_row(k, b, c, [&](Eigen::Index r) { same = same && *inner++ == r; });
+  return same;
+}
 
 HessianLayout build_hessian_layout(const Topology& topology, const std::vector<FaceStencil>& stencils, bool bending,
                                    int steps, const std::vector<int>& fixed_vertices) {
@@ -78,27 +121,26 @@ HessianLayout build_hessian_layout(const Topology& topology, const std::vector<F
   }
   layout.colors = color_faces(stencils, slots, n);
 
-  // Column of (shell k, free vertex b, coordinate c): the neighbours of b in
-  // shell k−1 (3 rows each), then its neighbours a < b in shell k, then rows
-  // 0..c of b itself. Neighbour lists are sorted, so b comes last.
-  const Eigen::Index size = 3 * static_cast<Eigen::Index>(layout.num_free) * std::max(steps - 1, 0);
-  std::vector<int> outer(size + 1, 0), inner;
+  layout.neighbour_start.assign(layout.num_free + 1, 0);
+  for (int b = 0; b < layout.num_free; ++b) layout.neighbour_start[b + 1] = layout.neighbour_start[b] + layout.degree[b];
+  layout.neighbours.reserve(layout.neighbour_start.back());
+  for (auto& nb : neighbours) {
+    layout.neighbours.insert(layout.neighbours.end(), nb.begin(), nb.end());
+    std::vector<int>().swap(nb);
+  }
+
+  // The column starts; for_each_row gives each column's rows.
+  checked_hessian_nonzeros(layout.degree, steps);
+  layout.size = 3 * static_cast<Eigen::Index>(layout.num_free) * std::max(steps - 1, 0);
+  layout.outer.assign(layout.size + 1, 0);
   for (int k = 1; k < steps; ++k)
     for (int b = 0; b < layout.num_free; ++b)
       for (int c = 0; c < 3; ++c) {
-        if (k >= 2)
-          for (int a : neighbours[b])
-            for (int r = 0; r < 3; ++r) inner.push_back(static_cast<int>(layout.index(k - 1, a, r)));
-        for (int a : neighbours[b]) {
-          const int rows = a < b ? 3 : c + 1;
-          if (a > b) break;
-          for (int r = 0; r < rows; ++r) inner.push_back(static_cast<int>(layout.index(k, a, r)));
-        }
-        outer[layout.index(k, b, c) + 1] = static_cast<int>(inner.size());
+        int count = 0;
+        layout.for_each_row(k, b, c, [&count](Eigen::Index) { ++count; });
+        const Eigen::Index column = layout.index(k, b, c);
+        layout.outer[column + 1] = layout.outer[column] + count;
       }
-  std::vector<double> zeros(inner.size(), 0.0);
-  layout.pattern = Eigen::Map<const Eigen::SparseMatrix<double>>(size, size, static_cast<Eigen::Index>(inner.size()),
-                                                                  outer.data(), inner.data(), zeros.data());
   return layout;
 }
 

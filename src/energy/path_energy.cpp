@@ -71,12 +71,10 @@ struct PathEnergy::Impl {
   // Whether `m` already has the Hessian's pattern (then only its values are
   // overwritten). A full comparison: about 1 % of an assembly, and no matrix
   // of another structure is ever filled by mistake.
-  bool has_pattern(const Eigen::SparseMatrix<double>& m) const {
-    const auto& p = layout.pattern;
-    if (m.rows() != p.rows() || m.cols() != p.cols() || !m.isCompressed() || m.nonZeros() != p.nonZeros()) return false;
-    return std::equal(p.outerIndexPtr(), p.outerIndexPtr() + p.cols() + 1, m.outerIndexPtr()) &&
-           std::equal(p.innerIndexPtr(), p.innerIndexPtr() + p.nonZeros(), m.innerIndexPtr());
-  }
+  bool has_pattern(const Eigen::SparseMatrix<double>& m) const { return layout.same_pattern(m); }
+  // hessian_pattern(), built when first asked for (the solvers take the
+  // pattern from the Hessian they are given, so it is not kept otherwise).
+  mutable std::unique_ptr<Eigen::SparseMatrix<double>> pattern;
 
   void build_shells(const Eigen::VectorXd& x) const {
     shells.resize(steps + 1);
@@ -102,8 +100,8 @@ struct PathEnergy::Impl {
   void scatter_blocks(int f, int first_shell, const DerivativeTarget& target, const Column& column_blocks) const;
   void scatter_gradient(const Vec<36>& local, int f, int first_shell, const DerivativeTarget& target) const;
   // The first Hessian entry of shell s's columns, and one past its last.
-  Eigen::Index shell_begin(int s) const { return layout.pattern.outerIndexPtr()[layout.index(s, 0, 0)]; }
-  Eigen::Index shell_end(int s) const { return layout.pattern.outerIndexPtr()[layout.index(s + 1, 0, 0)]; }
+  Eigen::Index shell_begin(int s) const { return layout.outer[layout.index(s, 0, 0)]; }
+  Eigen::Index shell_end(int s) const { return layout.outer[layout.index(s + 1, 0, 0)]; }
 };
 
 void PathEnergy::Impl::second_fundamental_forms(bool jacobians) const {
@@ -330,7 +328,7 @@ void PathEnergy::Impl::scatter_blocks(int f, int first_shell, const DerivativeTa
                                       const Column& column_blocks) const {
   const auto& st = stencils[f];
   const int slots = layout.stencil_slots;
-  const int* outer = layout.pattern.outerIndexPtr();
+  const int* outer = layout.outer.data();
   std::array<int, 6> free;
   for (int i = 0; i < slots; ++i) free[i] = st.vertex[i] < 0 ? -1 : layout.free_index[st.vertex[i]];
   for (int sj = 0; sj < Sides; ++sj) {
@@ -386,7 +384,7 @@ void PathEnergy::Impl::scatter_gradient(const Vec<36>& local, int f, int first_s
 double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::VectorXd* grad,
                                   Eigen::SparseMatrix<double>* hess, std::vector<EnergyTerms>* step_terms,
                                   bool projected_hessian) const {
-  const Eigen::Index n = layout.pattern.rows();
+  const Eigen::Index n = layout.size;
   if (x.size() != n)
     throw InputError("path energy: " + std::to_string(x.size()) + " unknowns given, " + std::to_string(n) + " expected");
   if (!x.allFinite()) return kInfinity;
@@ -401,7 +399,7 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
   double* hess_values = nullptr;
   if (grad) grad->setZero(n);
   if (hess) {
-    if (!has_pattern(*hess)) *hess = layout.pattern;
+    if (!has_pattern(*hess)) *hess = layout.pattern();
     hess_values = hess->valuePtr();
     const Eigen::Index nnz = hess->nonZeros();
 #pragma omp parallel for schedule(static) num_threads(threads)
@@ -479,7 +477,8 @@ PathEnergy& PathEnergy::operator=(PathEnergy&&) noexcept = default;
 int PathEnergy::steps() const { return impl_->steps; }
 int PathEnergy::num_vertices() const { return impl_->topology.num_vertices; }
 int PathEnergy::num_free_vertices() const { return impl_->layout.num_free; }
-Eigen::Index PathEnergy::num_unknowns() const { return impl_->layout.pattern.rows(); }
+Eigen::Index PathEnergy::num_unknowns() const { return impl_->layout.size; }
+Eigen::Index PathEnergy::hessian_nonzeros() const { return impl_->layout.nonzeros(); }
 const Topology& PathEnergy::topology() const { return impl_->topology; }
 const Material& PathEnergy::material() const { return impl_->material; }
 const std::vector<int>& PathEnergy::fixed_vertices() const { return impl_->fixed; }
@@ -539,6 +538,9 @@ double PathEnergy::projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMatr
   return impl_->evaluate(x, Order::kHessian, grad ? grad : &scratch, &upper, nullptr, true);
 }
 
-const Eigen::SparseMatrix<double>& PathEnergy::hessian_pattern() const { return impl_->layout.pattern; }
+const Eigen::SparseMatrix<double>& PathEnergy::hessian_pattern() const {
+  if (!impl_->pattern) impl_->pattern = std::make_unique<Eigen::SparseMatrix<double>>(impl_->layout.pattern());
+  return *impl_->pattern;
+}
 
 }  // namespace shellnewton

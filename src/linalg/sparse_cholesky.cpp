@@ -49,24 +49,42 @@ struct SparseCholesky::Impl {
     return A;
   }
 
-  // x = op⁻¹ b for op = A (sys CHOLMOD_A), L or Lᵀ (CHOLMOD_L, CHOLMOD_Lt).
-  Eigen::VectorXd solve(int sys, const Eigen::VectorXd& b) {
-    SHELLNEWTON_CHECK(factor != nullptr && b.size() == static_cast<Eigen::Index>(factor->n));
+  // x = op⁻¹ b for op = A (sys CHOLMOD_A), L or Lᵀ (CHOLMOD_L, CHOLMOD_Lt), column by column.
+  template <class Dense>
+  Dense solve(int sys, const Dense& b) {
+    SHELLNEWTON_CHECK(factor != nullptr && b.rows() == static_cast<Eigen::Index>(factor->n));
     cholmod_dense B{};
-    B.nrow = static_cast<size_t>(b.size());
-    B.ncol = 1;
-    B.nzmax = B.nrow;
+    B.nrow = static_cast<size_t>(b.rows());
+    B.ncol = static_cast<size_t>(b.cols());
+    B.nzmax = B.nrow * B.ncol;
     B.d = B.nrow;
     B.x = const_cast<double*>(b.data());
     B.xtype = CHOLMOD_REAL;
     B.dtype = CHOLMOD_DOUBLE;
     cholmod_dense* X = cholmod_solve(sys, factor, &B, &common);
     if (!X) throw InternalError("CHOLMOD solve failed (status " + std::to_string(common.status) + ")");
-    Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(X->x), b.size());
+    Dense x = Eigen::Map<const Dense>(static_cast<const double*>(X->x), b.rows(), b.cols());
     cholmod_free_dense(&X, &common);
     return x;
   }
   const int* permutation() const { return static_cast<const int*>(factor->Perm); }
+  // y = L⁻¹ P b and x = Pᵀ L⁻ᵀ y.
+  template <class Dense>
+  Dense lower_solve(const Dense& b) {
+    SHELLNEWTON_CHECK(factor != nullptr && b.rows() == static_cast<Eigen::Index>(factor->n));
+    const int* perm = permutation();
+    Dense permuted(b.rows(), b.cols());
+    for (Eigen::Index i = 0; i < b.rows(); ++i) permuted.row(i) = b.row(perm[i]);
+    return solve(CHOLMOD_L, permuted);
+  }
+  template <class Dense>
+  Dense upper_solve(const Dense& y) {
+    const Dense permuted = solve(CHOLMOD_Lt, y);
+    const int* perm = permutation();
+    Dense x(y.rows(), y.cols());
+    for (Eigen::Index i = 0; i < y.rows(); ++i) x.row(perm[i]) = permuted.row(i);
+    return x;
+  }
 };
 
 SparseCholesky::SparseCholesky() : impl_(std::make_unique<Impl>()) {}
@@ -103,23 +121,18 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& upper, double 
 
 Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) { return impl_->solve(CHOLMOD_A, b); }
 
-Eigen::VectorXd SparseCholesky::lower_solve(const Eigen::VectorXd& b) {
-  SHELLNEWTON_CHECK(impl_->factor != nullptr && b.size() == static_cast<Eigen::Index>(impl_->factor->n));
-  const int* perm = impl_->permutation();
-  Eigen::VectorXd permuted(b.size());
-  for (Eigen::Index i = 0; i < b.size(); ++i) permuted[i] = b[perm[i]];
-  return impl_->solve(CHOLMOD_L, permuted);
-}
-
-Eigen::VectorXd SparseCholesky::upper_solve(const Eigen::VectorXd& y) {
-  const Eigen::VectorXd permuted = impl_->solve(CHOLMOD_Lt, y);
-  const int* perm = impl_->permutation();
-  Eigen::VectorXd x(y.size());
-  for (Eigen::Index i = 0; i < y.size(); ++i) x[perm[i]] = permuted[i];
-  return x;
-}
+Eigen::VectorXd SparseCholesky::lower_solve(const Eigen::VectorXd& b) { return impl_->lower_solve(b); }
+Eigen::VectorXd SparseCholesky::upper_solve(const Eigen::VectorXd& y) { return impl_->upper_solve(y); }
+Eigen::MatrixXd SparseCholesky::lower_solve(const Eigen::MatrixXd& b) { return impl_->lower_solve(b); }
+Eigen::MatrixXd SparseCholesky::upper_solve(const Eigen::MatrixXd& y) { return impl_->upper_solve(y); }
 
 double SparseCholesky::factor_nonzeros() const { return impl_->common.lnz; }
 double SparseCholesky::flop_count() const { return impl_->common.fl; }
+double SparseCholesky::factor_bytes() const {
+  const cholmod_factor* L = impl_->factor;
+  SHELLNEWTON_CHECK(L != nullptr);
+  if (L->is_super) return 8.0 * static_cast<double>(L->xsize) + 4.0 * static_cast<double>(L->ssize);
+  return 12.0 * impl_->common.lnz;  // simplicial: a value and a row index per entry
+}
 
 }  // namespace shellnewton::detail

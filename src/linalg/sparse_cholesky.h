@@ -36,8 +36,14 @@ class SparseCholesky {
   /// y = L⁻¹ P b and upper_solve is x = Pᵀ L⁻ᵀ y.
   Eigen::VectorXd lower_solve(const Eigen::VectorXd& b);
   Eigen::VectorXd upper_solve(const Eigen::VectorXd& y);
+  /// The same for several right-hand sides at once (one pass over the factor).
+  Eigen::MatrixXd lower_solve(const Eigen::MatrixXd& b);
+  Eigen::MatrixXd upper_solve(const Eigen::MatrixXd& y);
 
   double factor_nonzeros() const;  ///< nnz(L)
+  /// The bytes the numeric factor takes (values and row indices of its
+  /// supernodes, padding included), known from the analysis.
+  double factor_bytes() const;
   double flop_count() const;       ///< of the last factorisation
 
  private:

@@ -1,9 +1,12 @@
 #include "solvers/shell_preconditioner.h"
 
+#include <omp.h>
+
 #include <Eigen/Geometry>
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <shellnewton/errors.h>
 
 namespace shellnewton::detail {
@@ -36,69 +39,122 @@ Eigen::MatrixXd rigid_modes(const Eigen::Ref<const Eigen::VectorXd>& v) {
 
 SymmetricProduct::SymmetricProduct(const Eigen::SparseMatrix<double>& upper_pattern)
     : upper_nonzeros_(upper_pattern.nonZeros()) {
-  SHELLNEWTON_CHECK(upper_pattern.isCompressed());
-  // Number the upper entries 1, 2, … (exact in double): the full matrix then
-  // carries, in each entry, the number of the upper entry it copies.
-  Eigen::SparseMatrix<double> numbered = upper_pattern;
-  for (Eigen::Index k = 0; k < numbered.nonZeros(); ++k) numbered.valuePtr()[k] = static_cast<double>(k + 1);
-  full_ = numbered.selfadjointView<Eigen::Upper>();
-  full_.makeCompressed();
-  source_.resize(static_cast<std::size_t>(full_.nonZeros()));
-  for (Eigen::Index k = 0; k < full_.nonZeros(); ++k) source_[k] = static_cast<int>(full_.valuePtr()[k]) - 1;
+  SHELLNEWTON_CHECK(upper_pattern.isCompressed() && upper_pattern.rows() == upper_pattern.cols());
 }
 
 void SymmetricProduct::set_values(const Eigen::SparseMatrix<double>& upper) {
   SHELLNEWTON_CHECK(upper.isCompressed() && upper.nonZeros() == upper_nonzeros_);
-  const double* values = upper.valuePtr();
-  for (std::size_t k = 0; k < source_.size(); ++k) full_.valuePtr()[k] = values[source_[k]];
+  if (upper_ && upper.cols() != upper_->cols()) splits_.clear();
+  upper_ = &upper;
+}
+
+const SymmetricProduct::Split& SymmetricProduct::split(int threads) const {
+  const int count = std::max(threads, 1);
+  if (splits_.size() < static_cast<std::size_t>(count)) splits_.resize(static_cast<std::size_t>(count));
+  Split& s = splits_[static_cast<std::size_t>(count - 1)];
+  if (!s.first_column.empty()) return s;
+  const Eigen::Index n = upper_->cols();
+  const auto* outer = upper_->outerIndexPtr();
+  const auto* inner = upper_->innerIndexPtr();
+  s.first_column.assign(static_cast<std::size_t>(count) + 1, n);
+  s.first_row.assign(static_cast<std::size_t>(count), 0);
+  Eigen::Index j = 0;
+  for (int t = 0; t < count; ++t) {
+    const double share = static_cast<double>(upper_nonzeros_) * t / count;
+    while (j < n && outer[j] < share) ++j;
+    s.first_column[static_cast<std::size_t>(t)] = j;
+  }
+  for (int t = 0; t < count; ++t) {
+    Eigen::Index lowest = s.first_column[static_cast<std::size_t>(t)];
+    for (Eigen::Index c = lowest; c < s.first_column[static_cast<std::size_t>(t) + 1]; ++c)
+      if (outer[c] < outer[c + 1]) lowest = std::min<Eigen::Index>(lowest, inner[outer[c]]);
+    s.first_row[static_cast<std::size_t>(t)] = lowest;
+  }
+  return s;
 }
 
 void SymmetricProduct::apply(const Eigen::VectorXd& x, Eigen::VectorXd& y, int threads) const {
-  const Eigen::Index n = full_.cols();
-  y.resize(n);
-  const int* outer = full_.outerIndexPtr();
-  const int* inner = full_.innerIndexPtr();
-  const double* values = full_.valuePtr();
-#pragma omp parallel for schedule(static) num_threads(threads)
-  for (Eigen::Index j = 0; j < n; ++j) {
-    double sum = 0.0;
-    for (int k = outer[j]; k < outer[j + 1]; ++k) sum += values[k] * x[inner[k]];
-    y[j] = sum;
+  SHELLNEWTON_CHECK(upper_ != nullptr && x.size() == upper_->cols());
+  y.setZero(x.size());
+  const Split& s = split(threads);
+  const int count = static_cast<int>(s.first_row.size());
+  buffers_.resize(static_cast<std::size_t>(count));
+  const auto* outer = upper_->outerIndexPtr();
+  const auto* inner = upper_->innerIndexPtr();
+  const double* values = upper_->valuePtr();
+#pragma omp parallel num_threads(count)
+  {
+    for (int t = omp_get_thread_num(); t < count; t += omp_get_num_threads()) {
+      const Eigen::Index first = s.first_column[static_cast<std::size_t>(t)];
+      const Eigen::Index low = s.first_row[static_cast<std::size_t>(t)];
+      Eigen::VectorXd& earlier = buffers_[static_cast<std::size_t>(t)];  // rows low .. first − 1
+      earlier.setZero(first - low);
+      for (Eigen::Index j = first; j < s.first_column[static_cast<std::size_t>(t) + 1]; ++j) {
+        const double xj = x[j];
+        Eigen::Index k = outer[j], last = outer[j + 1];
+        double sum = 0.0;
+        if (last > k && inner[last - 1] == j) sum = values[--last] * xj;  // the diagonal
+        for (; k < last && inner[k] < first; ++k) {
+          sum += values[k] * x[inner[k]];
+          earlier[inner[k] - low] += values[k] * xj;
+        }
+        for (; k < last; ++k) {
+          sum += values[k] * x[inner[k]];
+          y[inner[k]] += values[k] * xj;
+        }
+        y[j] += sum;
+      }
+    }
+#pragma omp barrier
+    for (int t = 1; t < count; ++t) {
+      const Eigen::Index low = s.first_row[static_cast<std::size_t>(t)];
+      const Eigen::VectorXd& earlier = buffers_[static_cast<std::size_t>(t)];
+#pragma omp for schedule(static)
+      for (Eigen::Index i = 0; i < earlier.size(); ++i) y[low + i] += earlier[i];
+    }
   }
 }
 
 ShellPreconditioner::ShellPreconditioner(PreconditionerKind kind, const Eigen::SparseMatrix<double>& upper_pattern,
-                                         int shells, bool rigid_modes)
-    : kind_(kind), project_rigid_modes_(rigid_modes) {
+                                         int shells, bool rigid_modes, double factor_budget)
+    : kind_(kind), project_rigid_modes_(rigid_modes), shells_(shells) {
   SHELLNEWTON_CHECK(shells >= 1 && upper_pattern.cols() % shells == 0 && upper_pattern.isCompressed());
   block_size_ = upper_pattern.cols() / shells;
-  blocks_.resize(static_cast<std::size_t>(shells));
-  const int* outer = upper_pattern.outerIndexPtr();
-  const int* inner = upper_pattern.innerIndexPtr();
-  for (int s = 0; s < shells; ++s) {
-    Block& block = blocks_[s];
-    const Eigen::Index offset = s * block_size_;
-    // The entries of the block's columns in its rows (the rest is the coupling to shell s − 1).
-    Eigen::VectorXi counts = Eigen::VectorXi::Zero(block_size_);
-    for (Eigen::Index j = 0; j < block_size_; ++j)
-      for (int k = outer[offset + j]; k < outer[offset + j + 1]; ++k) counts[j] += inner[k] >= offset;
-    block.upper.resize(block_size_, block_size_);
-    block.upper.reserve(counts);
-    for (Eigen::Index j = 0; j < block_size_; ++j)
-      for (int k = outer[offset + j]; k < outer[offset + j + 1]; ++k)
-        if (inner[k] >= offset) {
-          block.upper.insert(inner[k] - offset, j) = 0.0;
-          block.source.push_back(k);
-        }
-    block.upper.makeCompressed();
-    if (kind_ != PreconditionerKind::kDiagonal) {
-      // One ordering for all shells (the blocks share their pattern): the
-      // time coupling compares the factors of neighbouring shells.
-      block.factor = std::make_unique<SparseCholesky>();
-      if (s == 0)
-        block.factor->analyze(block.upper, SparseCholesky::Ordering::kNestedDissection);
-      else
-        block.factor->analyze_like(*blocks_[0].factor);
+  const Eigen::Index n = block_size_;
+  block_pattern_ = upper_pattern.topLeftCorner(n, n);
+  block_pattern_.makeCompressed();
+  block_pattern_.coeffs().setZero();
+  // Every shell's block has that pattern, in the last entries of its columns.
+  const int *outer = upper_pattern.outerIndexPtr(), *inner = upper_pattern.innerIndexPtr();
+  const int *block_outer = block_pattern_.outerIndexPtr(), *block_inner = block_pattern_.innerIndexPtr();
+  for (int s = 1; s < shells; ++s)
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const Eigen::Index column = s * n + j, count = block_outer[j + 1] - block_outer[j];
+      const Eigen::Index tail = outer[column + 1] - count;
+      SHELLNEWTON_CHECK(tail >= outer[column] && (tail == outer[column] || inner[tail - 1] < s * n));
+      for (Eigen::Index k = 0; k < count; ++k) SHELLNEWTON_CHECK(inner[tail + k] - s * n == block_inner[block_outer[j] + k]);
+    }
+  rigid_modes_.resize(static_cast<std::size_t>(shells));
+  if (kind_ == PreconditionerKind::kDiagonal) {
+    inverse_diagonal_.resize(static_cast<std::size_t>(shells));
+  } else {
+    // One ordering for all factors (the blocks share their pattern): the
+    // time coupling compares the factors of neighbouring shells.
+    auto analysed = std::make_unique<SparseCholesky>();
+    analysed->analyze(block_pattern_, SparseCholesky::Ordering::kNestedDissection);
+    const int groups = static_cast<int>(std::clamp(factor_budget / std::max(analysed->factor_bytes(), 1.0), 1.0,
+                                                   static_cast<double>(shells)));
+    factors_.resize(static_cast<std::size_t>(groups));
+    factor_of_.resize(static_cast<std::size_t>(shells));
+    for (int g = 0; g < groups; ++g) {
+      Factor& factor = factors_[static_cast<std::size_t>(g)];
+      factor.first = g * shells / groups;
+      factor.last = (g + 1) * shells / groups;
+      factor.shell = (factor.first + factor.last - 1) / 2;
+      factor.upper = block_pattern_;
+      factor.cholesky = std::make_unique<SparseCholesky>();
+      factor.cholesky->analyze_like(*analysed);
+      for (int shell = factor.first; shell < factor.last; ++shell) factor_of_[static_cast<std::size_t>(shell)] = g;
     }
   }
   // (T/2)⁻¹ = 2 T⁻¹, with (T⁻¹)_ij = min(i, j) (S + 1 − max(i, j)) / (S + 1) for i, j = 1..S.
@@ -110,21 +166,56 @@ ShellPreconditioner::ShellPreconditioner(PreconditionerKind kind, const Eigen::S
 
 ShellPreconditioner::~ShellPreconditioner() = default;
 
+double ShellPreconditioner::shift(int shell) const {
+  return factors_.empty() ? 0.0 : factors_[static_cast<std::size_t>(factor_of_[static_cast<std::size_t>(shell)])].shift;
+}
+
+namespace {
+// Calls body(i) for i = 0 .. count − 1: in parallel with one OpenBLAS thread
+// each when there are at least as many factors as threads (small supernodes,
+// see SerialBlas), else one after another, CHOLMOD on OpenBLAS's threads.
+template <class Body>
+void for_each_factor(int count, int threads, const Body& body) {
+  if (threads > 1 && count >= threads) {
+    const SerialBlas serial_blas;
+#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
+    for (int i = 0; i < count; ++i) body(i);
+  } else {
+    for (int i = 0; i < count; ++i) body(i);
+  }
+}
+}  // namespace
+
 bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const Eigen::VectorXd& x, int threads,
                                  long& factorizations) {
-  int failures = 0;
-  long attempts = 0;
-  const int shells = static_cast<int>(blocks_.size());
-  const SerialBlas serial_blas;  // the blocks are factorised in parallel, and their supernodes are small
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : failures, attempts)
-  for (int s = 0; s < shells; ++s) {
-    Block& block = blocks_[s];
-    for (std::size_t k = 0; k < block.source.size(); ++k) block.upper.valuePtr()[k] = upper.valuePtr()[block.source[k]];
-    if (project_rigid_modes_) block.rigid_modes = rigid_modes(x.segment(s * block_size_, block_size_));
-    failures += !update_block(block, attempts);
+  const Eigen::Index n = block_size_;
+  const Eigen::VectorXd diagonal = kind_ == PreconditionerKind::kDiagonal ? Eigen::VectorXd(upper.diagonal())
+                                                                          : Eigen::VectorXd();
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (int s = 0; s < shells_; ++s) {
+    if (project_rigid_modes_) rigid_modes_[static_cast<std::size_t>(s)] = rigid_modes(x.segment(s * n, n));
+    if (kind_ == PreconditionerKind::kDiagonal) {
+      const Eigen::VectorXd d = diagonal.segment(s * n, n);
+      const double beta = kMinRelativeShift * std::max(d.cwiseAbs().maxCoeff(), 1e-300);
+      inverse_diagonal_[static_cast<std::size_t>(s)] = d.cwiseAbs().cwiseMax(beta).cwiseInverse();
+    }
   }
-  factorizations += attempts;
-  return failures == 0;
+  const int count = factor_count();
+  std::vector<long> attempts(static_cast<std::size_t>(count), 0);
+  std::vector<char> factorized(static_cast<std::size_t>(count), 0);
+  const int *outer = upper.outerIndexPtr(), *block_outer = block_pattern_.outerIndexPtr();
+  for_each_factor(count, threads, [&](int g) {
+    Factor& factor = factors_[static_cast<std::size_t>(g)];
+    double* values = factor.upper.valuePtr();
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const int entries = block_outer[j + 1] - block_outer[j];
+      const double* from = upper.valuePtr() + outer[factor.shell * n + j + 1] - entries;
+      std::copy(from, from + entries, values + block_outer[j]);
+    }
+    factorized[static_cast<std::size_t>(g)] = update_factor(factor, attempts[static_cast<std::size_t>(g)]);
+  });
+  for (long a : attempts) factorizations += a;
+  return std::all_of(factorized.begin(), factorized.end(), [](char ok) { return ok != 0; });
 }
 
 // Shift rule: the first τ of τ₀, 4τ₀, 16τ₀, … (each at least β = 1e-8 ·
@@ -133,20 +224,14 @@ bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const
 // blocks are usually definite) or to β (no fixed vertices: the translations
 // are exact null vectors of every block, so τ = 0 would factor a singular
 // matrix on round-off pivots).
-bool ShellPreconditioner::update_block(Block& block, long& factorizations) {
-  const Eigen::VectorXd diagonal = block.upper.diagonal();
-  const double beta = kMinRelativeShift * std::max(diagonal.cwiseAbs().maxCoeff(), 1e-300);
-  if (kind_ == PreconditionerKind::kDiagonal) {
-    block.inverse_diagonal = diagonal.cwiseAbs().cwiseMax(beta).cwiseInverse();
-    block.shift = 0.0;
-    return true;
-  }
-  double shift = block.shift / 4;
+bool ShellPreconditioner::update_factor(Factor& factor, long& factorizations) {
+  const double beta = kMinRelativeShift * std::max(factor.upper.diagonal().cwiseAbs().maxCoeff(), 1e-300);
+  double shift = factor.shift / 4;
   if (shift < beta) shift = project_rigid_modes_ ? beta : 0.0;
   for (int attempt = 0; attempt < kMaxShiftIncreases; ++attempt) {
     ++factorizations;
-    if (block.factor->factorize(block.upper, shift)) {
-      block.shift = shift;
+    if (factor.cholesky->factorize(factor.upper, shift)) {
+      factor.shift = shift;
       return true;
     }
     shift = std::max(4 * shift, beta);
@@ -154,51 +239,66 @@ bool ShellPreconditioner::update_block(Block& block, long& factorizations) {
   return false;
 }
 
-void ShellPreconditioner::project(Eigen::Ref<Eigen::VectorXd> v, const Block& block) const {
-  if (project_rigid_modes_) v -= block.rigid_modes * (block.rigid_modes.transpose() * v);
+void ShellPreconditioner::project(Eigen::Ref<Eigen::VectorXd> v, int shell) const {
+  if (!project_rigid_modes_) return;
+  const Eigen::MatrixXd& modes = rigid_modes_[static_cast<std::size_t>(shell)];
+  v -= modes * (modes.transpose() * v);
+}
+
+Eigen::MatrixXd ShellPreconditioner::gather(const Eigen::VectorXd& r, const Factor& factor) const {
+  Eigen::MatrixXd columns(block_size_, factor.last - factor.first);
+  for (int s = factor.first; s < factor.last; ++s) {
+    columns.col(s - factor.first) = r.segment(s * block_size_, block_size_);
+    project(columns.col(s - factor.first), s);
+  }
+  return columns;
+}
+
+void ShellPreconditioner::scatter(const Eigen::MatrixXd& columns, const Factor& factor, Eigen::VectorXd& z) const {
+  for (int s = factor.first; s < factor.last; ++s) {
+    auto out = z.segment(s * block_size_, block_size_);
+    out = columns.col(s - factor.first);
+    project(out, s);
+  }
 }
 
 void ShellPreconditioner::apply(const Eigen::VectorXd& r, Eigen::VectorXd& z, int threads) const {
   z.resize(r.size());
-  const SerialBlas serial_blas;  // the block solves run in parallel
   if (kind_ == PreconditionerKind::kTimeCoupled) return apply_time_coupled(r, z, threads);
-  const int shells = static_cast<int>(blocks_.size());
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-  for (int s = 0; s < shells; ++s) {
-    const Block& block = blocks_[s];
-    Eigen::VectorXd residual = r.segment(s * block_size_, block_size_);
-    project(residual, block);
-    auto out = z.segment(s * block_size_, block_size_);
-    if (kind_ != PreconditionerKind::kDiagonal)
-      out = block.factor->solve(residual);
-    else
-      out = block.inverse_diagonal.cwiseProduct(residual);
-    project(out, block);
+  if (kind_ == PreconditionerKind::kDiagonal) {
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (int s = 0; s < shells_; ++s) {
+      Eigen::VectorXd residual = r.segment(s * block_size_, block_size_);
+      project(residual, s);
+      auto out = z.segment(s * block_size_, block_size_);
+      out = inverse_diagonal_[static_cast<std::size_t>(s)].cwiseProduct(residual);
+      project(out, s);
+    }
+    return;
   }
+  for_each_factor(factor_count(), threads, [&](int g) {
+    const Factor& factor = factors_[static_cast<std::size_t>(g)];
+    scatter(factor.cholesky->upper_solve(factor.cholesky->lower_solve(gather(r, factor))), factor, z);
+  });
 }
 
 // z = L⁻ᵀ ((T/2)⁻¹ ⊗ I) L⁻¹ r with L = diag(L̃_k), L̃_k = P_kᵀ L_k the permuted factor
-// of shell k (P_k (H_kk + τ_k I) P_kᵀ = L_k L_kᵀ): the shells' mixing acts on
-// the factor coordinates, in which the near-identity steps M_{k−1} ≈ M_k
-// give H_{k,k±1} ≈ −½ L̃_k L̃_{k±1}ᵀ (∂₁∂₂W ≈ −∂₂²W ≈ −∂₁²W for W near its minimum).
+// of shell k (P_k (H_kk + τ_k I) P_kᵀ = L_k L_kᵀ; shells of a group share theirs):
+// the shells' mixing acts on the factor coordinates, in which the near-identity steps
+// M_{k−1} ≈ M_k give H_{k,k±1} ≈ −½ L̃_k L̃_{k±1}ᵀ (∂₁∂₂W ≈ −∂₂²W ≈ −∂₁²W for W near its minimum).
 void ShellPreconditioner::apply_time_coupled(const Eigen::VectorXd& r, Eigen::VectorXd& z, int threads) const {
-  const int shells = static_cast<int>(blocks_.size());
-  Eigen::MatrixXd coordinates(block_size_, shells), mixed(block_size_, shells);
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-  for (int s = 0; s < shells; ++s) {
-    const Block& block = blocks_[s];
-    Eigen::VectorXd residual = r.segment(s * block_size_, block_size_);
-    project(residual, block);
-    coordinates.col(s) = block.factor->lower_solve(residual);
-  }
-  mixed.noalias() = coordinates * time_coupling_;  // symmetric: column s = Σ_t C_st coordinates_t
-#pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-  for (int s = 0; s < shells; ++s) {
-    const Block& block = blocks_[s];
-    auto out = z.segment(s * block_size_, block_size_);
-    out = block.factor->upper_solve(mixed.col(s));
-    project(out, block);
-  }
+  Eigen::MatrixXd coordinates(block_size_, shells_);
+  for_each_factor(factor_count(), threads, [&](int g) {
+    const Factor& factor = factors_[static_cast<std::size_t>(g)];
+    coordinates.middleCols(factor.first, factor.last - factor.first) = factor.cholesky->lower_solve(gather(r, factor));
+  });
+  const Eigen::MatrixXd mixed = coordinates * time_coupling_;  // symmetric: column s = Σ_t C_st coordinates_t
+  coordinates.resize(0, 0);
+  for_each_factor(factor_count(), threads, [&](int g) {
+    const Factor& factor = factors_[static_cast<std::size_t>(g)];
+    const Eigen::MatrixXd columns = mixed.middleCols(factor.first, factor.last - factor.first);
+    scatter(factor.cholesky->upper_solve(columns), factor, z);
+  });
 }
 
 }  // namespace shellnewton::detail

@@ -19,19 +19,31 @@
 namespace shellnewton::detail {
 
 /// y = H x for the symmetric H given by its upper triangle (CSC) in a fixed
-/// pattern: the full matrix is kept, so that rows are independent and the
-/// product runs in parallel without write conflicts.
+/// pattern, read in place: each column j gives y_j its dot product with x
+/// and adds x_j times its strict upper part to the rows above. A thread owns
+/// a range of columns and writes its own rows directly; its additions to the
+/// rows of earlier columns (the shell before, in a block-tridiagonal path
+/// Hessian) go to a private buffer, summed in afterwards. No copy of the
+/// matrix: the full symmetric matrix cost 24 bytes per upper entry more.
 class SymmetricProduct {
  public:
   explicit SymmetricProduct(const Eigen::SparseMatrix<double>& upper_pattern);
-  /// Takes the values of `upper` (same pattern as at construction).
+  /// Uses `upper` (same pattern as at construction, every diagonal entry
+  /// stored) until the next call: it must stay alive and unchanged meanwhile.
   void set_values(const Eigen::SparseMatrix<double>& upper);
   void apply(const Eigen::VectorXd& x, Eigen::VectorXd& y, int threads) const;
 
  private:
-  Eigen::SparseMatrix<double> full_;  // column j read as row j (symmetric)
-  std::vector<int> source_;           // the upper triangle's value index of each entry of full_
+  const Eigen::SparseMatrix<double>* upper_ = nullptr;
   Eigen::Index upper_nonzeros_;
+  // Per thread count: the column ranges (balanced by entries) and, per
+  // thread, the first row its columns reach; built on first use.
+  struct Split {
+    std::vector<Eigen::Index> first_column, first_row;
+  };
+  mutable std::vector<Split> splits_;
+  mutable std::vector<Eigen::VectorXd> buffers_;
+  const Split& split(int threads) const;
 };
 
 enum class PreconditionerKind {
@@ -45,11 +57,24 @@ enum class PreconditionerKind {
 /// z = P M⁻¹ P r, with M block diagonal over the shells and P the orthogonal
 /// projection onto the complement of the shells' rigid motions (P = I with
 /// fixed vertices). The block pattern is analysed once.
+///
+/// Memory. A shell block's factor takes about 4 KB per unknown of the shell
+/// on the 40 962-vertex icosphere (2.5 KB on the 2 562-vertex one), the whole
+/// path Hessian about 1 KB per path unknown: with a factor per shell the
+/// factors are 4/5 of the memory. So the factors are limited to
+/// `factor_budget` bytes: when K − 1 of them do not fit, consecutive shells
+/// form G groups (as many as fit, at least one) and share the factor of the
+/// group's middle shell, solved for all of the group's shells in one pass.
+/// The shells of one group are alike when the path is smooth in time; the
+/// finger and the meshes up to the 10 242-vertex sphere keep a factor each.
 class ShellPreconditioner {
  public:
+  /// The default factor budget, 1 GiB.
+  static constexpr double kDefaultFactorBudget = 1024.0 * 1024.0 * 1024.0;
+
   /// `rigid_modes`: project out the 6 rigid motions of every shell.
   ShellPreconditioner(PreconditionerKind kind, const Eigen::SparseMatrix<double>& upper_pattern, int shells,
-                      bool rigid_modes);
+                      bool rigid_modes, double factor_budget = kDefaultFactorBudget);
   ~ShellPreconditioner();
 
   /// Builds M from the Hessian `upper` at the iterate x (also the rigid
@@ -57,27 +82,37 @@ class ShellPreconditioner {
   /// positive definite. `factorizations` counts the attempts, failed included.
   bool update(const Eigen::SparseMatrix<double>& upper, const Eigen::VectorXd& x, int threads, long& factorizations);
   void apply(const Eigen::VectorXd& r, Eigen::VectorXd& z, int threads) const;
-  /// τ_k of shell k's block in the last update (0 for kDiagonal).
-  double shift(int shell) const { return blocks_[static_cast<std::size_t>(shell)].shift; }
+  /// τ_k of shell k's block (of its group's) in the last update (0 for kDiagonal).
+  double shift(int shell) const;
+  /// The number of shell factors (0 for kDiagonal, else 1 .. K − 1).
+  int factor_count() const { return static_cast<int>(factors_.size()); }
 
  private:
-  struct Block {
-    Eigen::SparseMatrix<double> upper;  // the diagonal block's upper triangle
-    std::vector<int> source;            // the path Hessian's value index of each entry
-    std::unique_ptr<SparseCholesky> factor;
-    Eigen::VectorXd inverse_diagonal;   // kDiagonal
-    double shift = 0.0;                 // the last shift (factor kinds)
-    Eigen::MatrixXd rigid_modes;        // orthonormal columns (empty without projection)
+  struct Factor {  // one factor, shared by the shells first .. last − 1
+    int first = 0, last = 0, shell = 0;  // `shell`: the one whose block is factorised
+    Eigen::SparseMatrix<double> upper;   // that block's upper triangle
+    std::unique_ptr<SparseCholesky> cholesky;
+    double shift = 0.0;  // the last shift
   };
-  bool update_block(Block& block, long& factorizations);
-  void project(Eigen::Ref<Eigen::VectorXd> v, const Block& block) const;
+  bool update_factor(Factor& factor, long& factorizations);
+  void project(Eigen::Ref<Eigen::VectorXd> v, int shell) const;
+  // The shells' residuals r_s (projected) as the columns of a matrix, and back.
+  Eigen::MatrixXd gather(const Eigen::VectorXd& r, const Factor& factor) const;
+  void scatter(const Eigen::MatrixXd& columns, const Factor& factor, Eigen::VectorXd& z) const;
   void apply_time_coupled(const Eigen::VectorXd& r, Eigen::VectorXd& z, int threads) const;
 
   PreconditionerKind kind_;
   bool project_rigid_modes_;
+  int shells_ = 0;
   Eigen::Index block_size_ = 0;
-  std::vector<Block> blocks_;
-  Eigen::MatrixXd time_coupling_;  // kTimeCoupled: (T/2)⁻¹
+  // The shell blocks' common pattern; a block's entries are the last ones of
+  // each of its columns in the path Hessian (the rest couple to shell s − 1).
+  Eigen::SparseMatrix<double> block_pattern_;
+  std::vector<Factor> factors_;
+  std::vector<int> factor_of_;                    // per shell: its factor
+  std::vector<Eigen::VectorXd> inverse_diagonal_;  // kDiagonal, per shell
+  std::vector<Eigen::MatrixXd> rigid_modes_;       // per shell: orthonormal columns (empty without projection)
+  Eigen::MatrixXd time_coupling_;                  // kTimeCoupled: (T/2)⁻¹
 };
 
 /// The newton-cg backend with a chosen preconditioner (the baseline
