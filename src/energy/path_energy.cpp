@@ -36,6 +36,14 @@ struct DerivativeTarget {
   int private_shell = -1;
   double* private_gradient = nullptr;  // from the shell's first gradient entry
   double* private_hessian = nullptr;   // from the first entry of the shell's first column
+  // The Jacobians of II of the shells being worked on: shell s's at
+  // jacobians + (s mod period) · m, period 2 for one thread's run of steps
+  // (a window of two shells), or all shells when period is 0.
+  Mat<3, 18>* jacobians = nullptr;
+  int period = 0;
+  Mat<3, 18>* jacobians_of(int s, int m) const {
+    return jacobians + static_cast<std::size_t>(period > 0 ? s % period : s) * m;
+  }
 };
 
 struct PathEnergy::Impl {
@@ -58,7 +66,10 @@ struct PathEnergy::Impl {
   // Workspace of one evaluation, per (shell or step, face).
   mutable std::vector<Vertices> shells;
   mutable std::vector<Vec3> ii;              // II of shell s, face f at s m + f
+  // ∂II/∂q per face, for the shells the threads work on (DerivativeTarget):
+  // 432 bytes a face, so a window of two shells per thread, not every shell.
   mutable std::vector<Mat<3, 18>> ii_jacobian;
+  mutable bool jacobians_needed = false;  // this evaluation's elements use them
   mutable std::vector<Vec3> alpha;           // ∂W_bend/∂Δ of step k at (k−1) m + f
   mutable std::vector<double> w_mem, w_bend;  // per step and face
   // Per thread: its private copies of the gradient and the Hessian columns
@@ -91,7 +102,8 @@ struct PathEnergy::Impl {
 
   double evaluate(const Eigen::VectorXd& x, Order order, Eigen::VectorXd* grad, Eigen::SparseMatrix<double>* hess,
                   std::vector<EnergyTerms>* step_terms, bool projected_hessian = false) const;
-  void second_fundamental_forms(bool jacobians) const;
+  void second_fundamental_forms() const;
+  void fill_jacobians(int s, const DerivativeTarget& target) const;
   void element(int k, int f, Order order, const DerivativeTarget& target) const;
   void curvature_hessian(int s, int f, const DerivativeTarget& target) const;
   template <class Element, class Curvature>
@@ -104,17 +116,23 @@ struct PathEnergy::Impl {
   Eigen::Index shell_end(int s) const { return layout.outer[layout.index(s + 1, 0, 0)]; }
 };
 
-void PathEnergy::Impl::second_fundamental_forms(bool jacobians) const {
+void PathEnergy::Impl::second_fundamental_forms() const {
   const int m = num_faces();
   ii.resize(static_cast<std::size_t>(steps + 1) * m);
-  if (jacobians) ii_jacobian.resize(ii.size());
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (int e = 0; e < (steps + 1) * m; ++e) {
     const int s = e / m, f = e % m;
-    const bool jac = jacobians && is_free_shell(s);
-    ii[e] = kernels::second_fundamental_form(detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask,
-                                             jac ? &ii_jacobian[e] : nullptr);
+    ii[e] = kernels::second_fundamental_form(detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask, nullptr);
   }
+}
+
+// The Jacobians of II of free shell s, where `target` keeps them (one thread).
+void PathEnergy::Impl::fill_jacobians(int s, const DerivativeTarget& target) const {
+  if (!jacobians_needed || !is_free_shell(s)) return;
+  const int m = num_faces();
+  Mat<3, 18>* jacobian = target.jacobians_of(s, m);
+  for (int f = 0; f < m; ++f)
+    kernels::second_fundamental_form(detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask, &jacobian[f]);
 }
 
 // One step k (shells k−1 → k), one face f: value, and with `order` its gradient
@@ -158,9 +176,8 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
   const Vec3 w_u = K * Wm.gradient.head<3>() + K_eta * Wb.gradient.head<3>();
   const Vec3 w_g = K * Wm.gradient.tail<3>(), w_d = K_eta * Wb.gradient.tail<3>();
   static const Mat<3, 18> kZero = Mat<3, 18>::Zero();  // a fixed shell's II has no derivative
-  const auto& jacobian = std::as_const(ii_jacobian);
-  const Mat<3, 18>& jac_u = bending && is_free_shell(k - 1) ? jacobian[(k - 1) * m + f] : kZero;
-  const Mat<3, 18>& jac_d = bending && is_free_shell(k) ? jacobian[k * m + f] : kZero;
+  const Mat<3, 18>& jac_u = bending && is_free_shell(k - 1) ? target.jacobians_of(k - 1, m)[f] : kZero;
+  const Mat<3, 18>& jac_d = bending && is_free_shell(k) ? target.jacobians_of(k, m)[f] : kZero;
   Vec<36> g = Vec<36>::Zero();  // undeformed stencil (0..17), deformed stencil (18..35)
   g.head<9>().noalias() = gu.jacobian.transpose() * w_u;
   g.segment<9>(18).noalias() = gd.jacobian.transpose() * w_g;
@@ -258,8 +275,15 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
   const auto faces = [](const auto& body, int index, int from, int until, const DerivativeTarget& to) {
     for (int f = from; f < until; ++f) body(index, f, to);
   };
+  DerivativeTarget windowed = target;
+  windowed.period = 2;
   if (threads == 1) {
-    for (int k = 1; k <= steps; ++k) faces(element, k, 0, m, target);
+    ii_jacobian.resize(jacobians_needed ? 2 * static_cast<std::size_t>(m) : 0);
+    windowed.jacobians = ii_jacobian.data();
+    for (int k = 1; k <= steps; ++k) {
+      fill_jacobians(k, windowed);
+      faces(element, k, 0, m, windowed);
+    }
     for (int s = 1; s < steps; ++s) faces(curvature, s, 0, m, target);
   } else if (steps >= threads) {
     // Each thread takes a run of consecutive steps first..last. Two runs share
@@ -271,12 +295,14 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
     // instruction counts to 0.1 %); runs of unequal length differ by one step.
     shared_gradient.resize(threads);
     shared_hessian.resize(threads);
+    ii_jacobian.resize(jacobians_needed ? 2 * static_cast<std::size_t>(threads) * m : 0);
     std::vector<int> shared_shell(threads, -1);
 #pragma omp parallel num_threads(threads)
     {
       const int t = omp_get_thread_num(), count = omp_get_num_threads();
       const int first = 1 + t * steps / count, last = (t + 1) * steps / count;
-      DerivativeTarget mine = target;
+      DerivativeTarget mine = windowed;
+      mine.jacobians = ii_jacobian.data() + 2 * static_cast<std::size_t>(t) * m;
       if (t > 0) {
         const int s = shared_shell[t] = first - 1;
         mine.private_shell = s;
@@ -285,7 +311,11 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
         mine.private_gradient = shared_gradient[t].data();
         mine.private_hessian = shared_hessian[t].data();
       }
-      for (int k = first; k <= last; ++k) faces(element, k, 0, m, mine);
+      fill_jacobians(first - 1, mine);
+      for (int k = first; k <= last; ++k) {
+        fill_jacobians(k, mine);
+        faces(element, k, 0, m, mine);
+      }
       for (int s = first; s < last; ++s) faces(curvature, s, 0, m, target);
 #pragma omp barrier
       if (t > 0) faces(curvature, first - 1, m / 2, m, mine);
@@ -304,12 +334,18 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
     }
   } else {
     // Few steps: steps of one parity and faces of one colour share no unknown.
+    // Every shell's Jacobians are kept (K + 1 < threads: no more than the windows).
+    ii_jacobian.resize(jacobians_needed ? static_cast<std::size_t>(steps + 1) * m : 0);
+    DerivativeTarget all = target;
+    all.jacobians = ii_jacobian.data();
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (int s = 0; s <= steps; ++s) fill_jacobians(s, all);
     for (int parity = 1; parity >= 0; --parity)
       for (const auto& colour : layout.colors) {
         const int count = static_cast<int>(colour.size());
         const int parity_steps = (steps - parity) / 2 + parity;  // steps k with k % 2 == parity, 1 <= k <= K
 #pragma omp parallel for schedule(dynamic, 8) num_threads(threads)
-        for (int e = 0; e < parity_steps * count; ++e) element(2 * (e / count) + 2 - parity, colour[e % count], target);
+        for (int e = 0; e < parity_steps * count; ++e) element(2 * (e / count) + 2 - parity, colour[e % count], all);
       }
     for (const auto& colour : layout.colors) {
       const int count = static_cast<int>(colour.size());
@@ -395,7 +431,8 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
   alpha.assign(w_mem.size(), Vec3::Zero());
   bending_values = bending || step_terms != nullptr;
   projected = projected_hessian;
-  if (bending_values) second_fundamental_forms(bending && order != Order::kValue);
+  jacobians_needed = bending && order != Order::kValue;
+  if (bending_values) second_fundamental_forms();
   double* hess_values = nullptr;
   if (grad) grad->setZero(n);
   if (hess) {
