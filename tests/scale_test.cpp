@@ -1,0 +1,145 @@
+// The parts that make large paths fit: the 64-bit count of the Hessian's
+// entries and its guard against 32-bit overflow, the product with the
+// Hessian read from its upper triangle in place (any thread count), and the
+// shell preconditioner with factors shared by groups of shells when their
+// memory budget is small (docs/memory.md).
+
+#include <gtest/gtest.h>
+
+#include <shellnewton/errors.h>
+#include <shellnewton/path_energy.h>
+#include <string>
+#include <vector>
+
+#include "energy/hessian_pattern.h"
+#include "linalg/sparse_cholesky.h"
+#include "solver_support.h"
+#include "solvers/shell_preconditioner.h"
+#include "solvers/steihaug_cg.h"
+
+namespace shellnewton {
+namespace {
+
+using namespace test_support;
+using detail::PreconditionerKind;
+
+Eigen::SparseMatrix<double> path_hessian(const PathEnergy& e, const VectorXd& x) {
+  Eigen::SparseMatrix<double> upper;
+  EXPECT_TRUE(std::isfinite(e.hessian(x, upper)));
+  return upper;
+}
+
+// The count from the degrees is the pattern's, with and without bending and fixed vertices.
+TEST(HessianIndexWidth, CountMatchesThePattern) {
+  const Scene finger = bundled_scene("finger/finger0.ply", "finger/finger1.ply", "finger/finger_fixed.txt");
+  const Scene plate = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
+  for (const Scene* scene : {&finger, &plate})
+    for (int steps : {2, 3, 5})
+      for (double eta : {0.0, 1e-3}) {
+        Material material = kMaterial;
+        material.eta = eta;
+        const PathEnergy e = make_energy(*scene, steps, material);
+        EXPECT_EQ(e.hessian_nonzeros(), e.hessian_pattern().nonZeros());
+        const std::vector<detail::FaceStencil> stencils = detail::face_stencils(e.topology());
+        const detail::HessianLayout layout =
+            detail::build_hessian_layout(e.topology(), stencils, eta > 0, steps, e.fixed_vertices());
+        EXPECT_EQ(detail::checked_hessian_nonzeros(layout.degree, steps), e.hessian_nonzeros());
+      }
+}
+
+// A million free vertices of pattern degree 19 (the icosphere's two-ring
+// stencil) give 1.89·10⁹ entries with K = 9 and 2.15·10⁹ with K = 10, past
+// 2³¹ − 1 = 2.147·10⁹: the guard fires there and names the sizes.
+TEST(HessianIndexWidth, GuardFiresBeforeOverflow) {
+  const std::vector<int> degree(1000000, 19);
+  EXPECT_EQ(detail::checked_hessian_nonzeros(degree, 9), 1893000000);
+  try {
+    detail::checked_hessian_nonzeros(degree, 10);
+    ADD_FAILURE() << "no error for K = 10";
+  } catch (const InputError& error) {
+    const std::string message = error.what();
+    EXPECT_NE(message.find("2^31 - 1"), std::string::npos) << message;
+    EXPECT_NE(message.find("1000000 free vertices"), std::string::npos) << message;
+  }
+}
+
+// y = H x from the upper triangle for 1 to 7 threads (more threads than
+// shells included): the same as Eigen's symmetric product.
+TEST(SymmetricProductInPlace, AnyThreadCount) {
+  const Scene scene = bundled_scene("hemisphere/hemisphere_0.ply", "hemisphere/hemisphere_1.ply");
+  const PathEnergy e = make_energy(scene, 5);
+  const Eigen::SparseMatrix<double> upper = path_hessian(e, e.linear_interpolation());
+  detail::SymmetricProduct product(upper);
+  product.set_values(upper);
+  Rng rng(11);
+  const VectorXd v = random_vector(rng, e.num_unknowns(), 1.0);
+  const VectorXd expected = upper.selfadjointView<Eigen::Upper>() * v;
+  for (int threads = 1; threads <= 7; ++threads) {
+    VectorXd y;
+    product.apply(v, y, threads);
+    EXPECT_LE((y - expected).norm(), 1e-13 * expected.norm()) << threads << " threads";
+  }
+}
+
+// With a budget for one or two factors, the shells share them; P M⁻¹ P stays
+// symmetric, positive and blind to rigid motions, and preconditioned CG still
+// solves H s = −b at the plate's minimiser (where H is positive definite on
+// the complement of the rigid motions). The plate rolls up, so its shells'
+// blocks differ: a shared factor takes far more iterations than a factor per
+// shell (K = 4: 18 with 3 factors, 146 with 2, 383 with 1; K = 6: 21, 512
+// and 763, the diagonal 539), the price of the budget where shells are not alike.
+TEST(SharedShellFactors, BudgetGroupsShellsAndStillPreconditions) {
+  PathEnergy e = make_energy(bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply"), 4);
+  VectorXd x = e.linear_interpolation();
+  ASSERT_EQ(solve(e, tight_options(e, x, Backend::kNewtonCG), x).status, Status::kConverged);
+  const Eigen::SparseMatrix<double> upper = path_hessian(e, x);
+  const int shells = e.steps() - 1;
+  const Eigen::Index n = upper.rows() / shells;
+  detail::SparseCholesky analysis;
+  analysis.analyze(Eigen::SparseMatrix<double>(upper.topLeftCorner(n, n)),
+                   detail::SparseCholesky::Ordering::kNestedDissection);
+  const double one_factor = analysis.factor_bytes();
+  ASSERT_GT(one_factor, 0.0);
+
+  detail::SymmetricProduct product(upper);
+  product.set_values(upper);
+  Rng rng(5);
+  VectorXd b;
+  product.apply(random_vector(rng, x.size(), 1.0), b, 1);
+  const VectorXd a = random_vector(rng, x.size(), 1.0), c = random_vector(rng, x.size(), 1.0);
+  std::vector<int> iterations;
+  for (const auto& [budget, factors] : std::vector<std::pair<double, int>>{
+           {detail::ShellPreconditioner::kDefaultFactorBudget, shells}, {2.5 * one_factor, 2}, {1.0, 1}}) {
+    SCOPED_TRACE(factors);
+    detail::ShellPreconditioner m(PreconditionerKind::kTimeCoupled, upper, shells, true, budget);
+    EXPECT_EQ(m.factor_count(), factors);
+    long factorizations = 0;
+    ASSERT_TRUE(m.update(upper, x, 2, factorizations));
+    EXPECT_GE(factorizations, factors);
+    VectorXd za, zc;
+    m.apply(a, za, 2);
+    m.apply(c, zc, 2);
+    EXPECT_NEAR(c.dot(za), a.dot(zc), 1e-10 * za.norm() * c.norm());
+    EXPECT_GT(a.dot(za), 0.0);
+    const std::vector<Vertices> path = e.shells(x);
+    VectorXd motion = VectorXd::Zero(x.size());
+    const Eigen::Vector3d t(0.3, -0.2, 0.5), omega(0.7, 0.1, -0.4);
+    for (Eigen::Index j = 0; j < e.num_free_vertices(); ++j)
+      motion.segment<3>(3 * (2 * e.num_free_vertices() + j)) = t + omega.cross(Eigen::Vector3d(path[3].row(j)));
+    VectorXd zm;
+    m.apply(motion, zm, 2);
+    EXPECT_LE(zm.norm(), 1e-9 * za.norm() * motion.norm() / a.norm());
+    const detail::TrustRegionStep cg = detail::steihaug_cg(
+        [&](const VectorXd& in, VectorXd& out) { product.apply(in, out, 2); },
+        [&](const VectorXd& in, VectorXd& out) { m.apply(in, out, 2); }, b, std::numeric_limits<double>::infinity(),
+        1e-6, 1000);
+    EXPECT_EQ(cg.stop, detail::CgStop::kResidual);
+    iterations.push_back(cg.iterations);
+  }
+  std::printf("CG iterations with %d, 2 and 1 shell factors: %d, %d, %d\n", shells, iterations[0], iterations[1],
+              iterations[2]);
+  EXPECT_LT(iterations[0], iterations[2]);
+}
+
+}  // namespace
+}  // namespace shellnewton
