@@ -3,6 +3,7 @@
 #include <cholmod.h>
 
 #include <shellnewton/errors.h>
+#include <string>
 
 namespace shellnewton::detail {
 
@@ -68,6 +69,18 @@ struct SparseCholesky::Impl {
     return x;
   }
   const int* permutation() const { return static_cast<const int*>(factor->Perm); }
+  // The error for a failed analysis or factorisation of an n by n matrix:
+  // sizes past CHOLMOD's 32-bit indices and exhausted memory say so.
+  [[noreturn]] void fail(const char* what, Eigen::Index n) const {
+    const std::string size = std::to_string(n) + " by " + std::to_string(n);
+    if (common.status == CHOLMOD_TOO_LARGE)
+      throw InputError("the Cholesky factor of the " + size + " matrix would pass the 2^31 - 1 entries that "
+                       "CHOLMOD's 32-bit interface addresses (" + std::to_string(common.lnz) + " predicted)");
+    if (common.status == CHOLMOD_OUT_OF_MEMORY)
+      throw InputError("out of memory in the CHOLMOD " + std::string(what) + " of the " + size + " matrix (" +
+                       std::to_string(common.lnz) + " factor entries)");
+    throw InternalError("CHOLMOD " + std::string(what) + " failed (status " + std::to_string(common.status) + ")");
+  }
   // y = L⁻¹ P b and x = Pᵀ L⁻ᵀ y.
   template <class Dense>
   Dense lower_solve(const Dense& b) {
@@ -95,8 +108,7 @@ void SparseCholesky::analyze(const Eigen::SparseMatrix<double>& upper, Ordering 
   impl_->configure(ordering);
   cholmod_sparse A = Impl::view(upper);
   impl_->factor = cholmod_analyze(&A, &impl_->common);
-  if (!impl_->factor || impl_->common.status < CHOLMOD_OK)
-    throw InternalError("CHOLMOD analysis failed (status " + std::to_string(impl_->common.status) + ")");
+  if (!impl_->factor || impl_->common.status < CHOLMOD_OK) impl_->fail("analysis", upper.rows());
 }
 
 void SparseCholesky::analyze_like(const SparseCholesky& analysed) {
@@ -114,8 +126,7 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& upper, double 
   double beta[2] = {shift, 0.0};
   cholmod_factorize_p(&A, beta, nullptr, 0, impl_->factor, &impl_->common);
   if (impl_->common.status == CHOLMOD_NOT_POSDEF) return false;
-  if (impl_->common.status < CHOLMOD_OK)
-    throw InternalError("CHOLMOD factorisation failed (status " + std::to_string(impl_->common.status) + ")");
+  if (impl_->common.status < CHOLMOD_OK) impl_->fail("factorisation", upper.rows());
   return impl_->factor->minor == impl_->factor->n;
 }
 

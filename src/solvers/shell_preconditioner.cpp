@@ -151,7 +151,6 @@ ShellPreconditioner::ShellPreconditioner(PreconditionerKind kind, const Eigen::S
       factor.first = g * shells / groups;
       factor.last = (g + 1) * shells / groups;
       factor.shell = (factor.first + factor.last - 1) / 2;
-      factor.upper = block_pattern_;
       factor.cholesky = std::make_unique<SparseCholesky>();
       factor.cholesky->analyze_like(*analysed);
       for (int shell = factor.first; shell < factor.last; ++shell) factor_of_[static_cast<std::size_t>(shell)] = g;
@@ -206,13 +205,14 @@ bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const
   const int *outer = upper.outerIndexPtr(), *block_outer = block_pattern_.outerIndexPtr();
   for_each_factor(count, threads, [&](int g) {
     Factor& factor = factors_[static_cast<std::size_t>(g)];
-    double* values = factor.upper.valuePtr();
+    Eigen::SparseMatrix<double> block = block_pattern_;
+    double* values = block.valuePtr();
     for (Eigen::Index j = 0; j < n; ++j) {
       const int entries = block_outer[j + 1] - block_outer[j];
       const double* from = upper.valuePtr() + outer[factor.shell * n + j + 1] - entries;
       std::copy(from, from + entries, values + block_outer[j]);
     }
-    factorized[static_cast<std::size_t>(g)] = update_factor(factor, attempts[static_cast<std::size_t>(g)]);
+    factorized[static_cast<std::size_t>(g)] = update_factor(factor, block, attempts[static_cast<std::size_t>(g)]);
   });
   for (long a : attempts) factorizations += a;
   return std::all_of(factorized.begin(), factorized.end(), [](char ok) { return ok != 0; });
@@ -224,13 +224,14 @@ bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const
 // blocks are usually definite) or to β (no fixed vertices: the translations
 // are exact null vectors of every block, so τ = 0 would factor a singular
 // matrix on round-off pivots).
-bool ShellPreconditioner::update_factor(Factor& factor, long& factorizations) {
-  const double beta = kMinRelativeShift * std::max(factor.upper.diagonal().cwiseAbs().maxCoeff(), 1e-300);
+bool ShellPreconditioner::update_factor(Factor& factor, const Eigen::SparseMatrix<double>& block,
+                                        long& factorizations) {
+  const double beta = kMinRelativeShift * std::max(block.diagonal().cwiseAbs().maxCoeff(), 1e-300);
   double shift = factor.shift / 4;
   if (shift < beta) shift = project_rigid_modes_ ? beta : 0.0;
   for (int attempt = 0; attempt < kMaxShiftIncreases; ++attempt) {
     ++factorizations;
-    if (factor.cholesky->factorize(factor.upper, shift)) {
+    if (factor.cholesky->factorize(block, shift)) {
       factor.shift = shift;
       return true;
     }

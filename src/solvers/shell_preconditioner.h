@@ -90,11 +90,11 @@ class ShellPreconditioner {
  private:
   struct Factor {  // one factor, shared by the shells first .. last − 1
     int first = 0, last = 0, shell = 0;  // `shell`: the one whose block is factorised
-    Eigen::SparseMatrix<double> upper;   // that block's upper triangle
     std::unique_ptr<SparseCholesky> cholesky;
     double shift = 0.0;  // the last shift
   };
-  bool update_factor(Factor& factor, long& factorizations);
+  // Factorises `block` (the factor's shell block, a copy made for the update only) with a shift.
+  bool update_factor(Factor& factor, const Eigen::SparseMatrix<double>& block, long& factorizations);
   void project(Eigen::Ref<Eigen::VectorXd> v, int shell) const;
   // The shells' residuals r_s (projected) as the columns of a matrix, and back.
   Eigen::MatrixXd gather(const Eigen::VectorXd& r, const Factor& factor) const;
