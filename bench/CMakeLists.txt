@@ -30,3 +30,7 @@ target_link_libraries(bench_scale PRIVATE shellnewton_lib nlohmann_json::nlohman
 add_executable(make_icosphere make_icosphere.cpp)
 target_compile_options(make_icosphere PRIVATE ${SHELLNEWTON_WARNINGS})
 target_link_libraries(make_icosphere PRIVATE shellnewton_lib)
+add_executable(bench_factor_size bench_factor_size.cpp)
+target_compile_options(bench_factor_size PRIVATE ${SHELLNEWTON_WARNINGS})
+target_include_directories(bench_factor_size PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(bench_factor_size PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)

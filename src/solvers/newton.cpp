@@ -67,6 +67,8 @@
 // judged by ‖∇E‖ instead, and accepted if it decreases it. When neither E
 // nor ‖∇E‖ can be decreased, the solve reports line_search_failed.
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -101,6 +103,18 @@ bool factorize_shifted(SolveMonitor& monitor, SparseCholesky& cholesky, const Ei
     if (factorized) return true;
   }
   return false;
+}
+
+// The path Hessian's factor grows faster than the path (nested dissection of a
+// surface times time: 1 500 entries per unknown on the 2 562-vertex sphere
+// with K = 8, docs/memory.md); one that cannot fit in the machine's memory is
+// a clear error before any numeric factorisation, not an exhausted machine.
+void check_factor_fits(double factor_bytes) {
+  const double memory = static_cast<double>(sysconf(_SC_PHYS_PAGES)) * static_cast<double>(sysconf(_SC_PAGE_SIZE));
+  if (memory > 0 && factor_bytes > memory)
+    throw InputError("newton: the Cholesky factor of the path Hessian would take " + format(factor_bytes / 1e9) +
+                     " GB, more than the " + format(memory / 1e9) +
+                     " GB of this machine; newton-cg factorises only the shell blocks");
 }
 
 // Eisenstat & Walker's forcing term (their choice 2, γ = 0.9, α = 2, with
@@ -172,7 +186,10 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
                             energy, gradient_norm);
 
     double beta = assemble();
-    if (iteration == 1) monitor.linear_algebra([&] { cholesky.analyze(hessian); });
+    if (iteration == 1) {
+      monitor.linear_algebra([&] { cholesky.analyze(hessian); });
+      check_factor_fits(cholesky.factor_bytes());
+    }
     Eigen::VectorXd direction;
     // Where a shift ladder goes after its first failure: the rotations' scale
     // when they are free and the Hessian exact, else β.
