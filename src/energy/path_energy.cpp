@@ -36,6 +36,14 @@ struct DerivativeTarget {
   int private_shell = -1;
   double* private_gradient = nullptr;  // from the shell's first gradient entry
   double* private_hessian = nullptr;   // from the first entry of the shell's first column
+  // The Jacobians of II of the shells being worked on: shell s's at
+  // jacobians + (s mod period) · m, period 2 for one thread's run of steps
+  // (a window of two shells), or all shells when period is 0.
+  Mat<3, 18>* jacobians = nullptr;
+  int period = 0;
+  Mat<3, 18>* jacobians_of(int s, int m) const {
+    return jacobians + static_cast<std::size_t>(period > 0 ? s % period : s) * m;
+  }
 };
 
 struct PathEnergy::Impl {
@@ -58,7 +66,10 @@ struct PathEnergy::Impl {
   // Workspace of one evaluation, per (shell or step, face).
   mutable std::vector<Vertices> shells;
   mutable std::vector<Vec3> ii;              // II of shell s, face f at s m + f
+  // ∂II/∂q per face, for the shells the threads work on (DerivativeTarget):
+  // 432 bytes a face, so a window of two shells per thread, not every shell.
   mutable std::vector<Mat<3, 18>> ii_jacobian;
+  mutable bool jacobians_needed = false;  // this evaluation's elements use them
   mutable std::vector<Vec3> alpha;           // ∂W_bend/∂Δ of step k at (k−1) m + f
   mutable std::vector<double> w_mem, w_bend;  // per step and face
   // Per thread: its private copies of the gradient and the Hessian columns
@@ -71,12 +82,10 @@ struct PathEnergy::Impl {
   // Whether `m` already has the Hessian's pattern (then only its values are
   // overwritten). A full comparison: about 1 % of an assembly, and no matrix
   // of another structure is ever filled by mistake.
-  bool has_pattern(const Eigen::SparseMatrix<double>& m) const {
-    const auto& p = layout.pattern;
-    if (m.rows() != p.rows() || m.cols() != p.cols() || !m.isCompressed() || m.nonZeros() != p.nonZeros()) return false;
-    return std::equal(p.outerIndexPtr(), p.outerIndexPtr() + p.cols() + 1, m.outerIndexPtr()) &&
-           std::equal(p.innerIndexPtr(), p.innerIndexPtr() + p.nonZeros(), m.innerIndexPtr());
-  }
+  bool has_pattern(const Eigen::SparseMatrix<double>& m) const { return layout.same_pattern(m); }
+  // hessian_pattern(), built when first asked for (the solvers take the
+  // pattern from the Hessian they are given, so it is not kept otherwise).
+  mutable std::unique_ptr<Eigen::SparseMatrix<double>> pattern;
 
   void build_shells(const Eigen::VectorXd& x) const {
     shells.resize(steps + 1);
@@ -93,7 +102,8 @@ struct PathEnergy::Impl {
 
   double evaluate(const Eigen::VectorXd& x, Order order, Eigen::VectorXd* grad, Eigen::SparseMatrix<double>* hess,
                   std::vector<EnergyTerms>* step_terms, bool projected_hessian = false) const;
-  void second_fundamental_forms(bool jacobians) const;
+  void second_fundamental_forms() const;
+  void fill_jacobians(int s, const DerivativeTarget& target) const;
   void element(int k, int f, Order order, const DerivativeTarget& target) const;
   void curvature_hessian(int s, int f, const DerivativeTarget& target) const;
   template <class Element, class Curvature>
@@ -102,21 +112,27 @@ struct PathEnergy::Impl {
   void scatter_blocks(int f, int first_shell, const DerivativeTarget& target, const Column& column_blocks) const;
   void scatter_gradient(const Vec<36>& local, int f, int first_shell, const DerivativeTarget& target) const;
   // The first Hessian entry of shell s's columns, and one past its last.
-  Eigen::Index shell_begin(int s) const { return layout.pattern.outerIndexPtr()[layout.index(s, 0, 0)]; }
-  Eigen::Index shell_end(int s) const { return layout.pattern.outerIndexPtr()[layout.index(s + 1, 0, 0)]; }
+  Eigen::Index shell_begin(int s) const { return layout.outer[layout.index(s, 0, 0)]; }
+  Eigen::Index shell_end(int s) const { return layout.outer[layout.index(s + 1, 0, 0)]; }
 };
 
-void PathEnergy::Impl::second_fundamental_forms(bool jacobians) const {
+void PathEnergy::Impl::second_fundamental_forms() const {
   const int m = num_faces();
   ii.resize(static_cast<std::size_t>(steps + 1) * m);
-  if (jacobians) ii_jacobian.resize(ii.size());
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (int e = 0; e < (steps + 1) * m; ++e) {
     const int s = e / m, f = e % m;
-    const bool jac = jacobians && is_free_shell(s);
-    ii[e] = kernels::second_fundamental_form(detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask,
-                                             jac ? &ii_jacobian[e] : nullptr);
+    ii[e] = kernels::second_fundamental_form(detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask, nullptr);
   }
+}
+
+// The Jacobians of II of free shell s, where `target` keeps them (one thread).
+void PathEnergy::Impl::fill_jacobians(int s, const DerivativeTarget& target) const {
+  if (!jacobians_needed || !is_free_shell(s)) return;
+  const int m = num_faces();
+  Mat<3, 18>* jacobian = target.jacobians_of(s, m);
+  for (int f = 0; f < m; ++f)
+    kernels::second_fundamental_form(detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask, &jacobian[f]);
 }
 
 // One step k (shells k−1 → k), one face f: value, and with `order` its gradient
@@ -160,9 +176,8 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
   const Vec3 w_u = K * Wm.gradient.head<3>() + K_eta * Wb.gradient.head<3>();
   const Vec3 w_g = K * Wm.gradient.tail<3>(), w_d = K_eta * Wb.gradient.tail<3>();
   static const Mat<3, 18> kZero = Mat<3, 18>::Zero();  // a fixed shell's II has no derivative
-  const auto& jacobian = std::as_const(ii_jacobian);
-  const Mat<3, 18>& jac_u = bending && is_free_shell(k - 1) ? jacobian[(k - 1) * m + f] : kZero;
-  const Mat<3, 18>& jac_d = bending && is_free_shell(k) ? jacobian[k * m + f] : kZero;
+  const Mat<3, 18>& jac_u = bending && is_free_shell(k - 1) ? target.jacobians_of(k - 1, m)[f] : kZero;
+  const Mat<3, 18>& jac_d = bending && is_free_shell(k) ? target.jacobians_of(k, m)[f] : kZero;
   Vec<36> g = Vec<36>::Zero();  // undeformed stencil (0..17), deformed stencil (18..35)
   g.head<9>().noalias() = gu.jacobian.transpose() * w_u;
   g.segment<9>(18).noalias() = gd.jacobian.transpose() * w_g;
@@ -260,8 +275,15 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
   const auto faces = [](const auto& body, int index, int from, int until, const DerivativeTarget& to) {
     for (int f = from; f < until; ++f) body(index, f, to);
   };
+  DerivativeTarget windowed = target;
+  windowed.period = 2;
   if (threads == 1) {
-    for (int k = 1; k <= steps; ++k) faces(element, k, 0, m, target);
+    ii_jacobian.resize(jacobians_needed ? 2 * static_cast<std::size_t>(m) : 0);
+    windowed.jacobians = ii_jacobian.data();
+    for (int k = 1; k <= steps; ++k) {
+      fill_jacobians(k, windowed);
+      faces(element, k, 0, m, windowed);
+    }
     for (int s = 1; s < steps; ++s) faces(curvature, s, 0, m, target);
   } else if (steps >= threads) {
     // Each thread takes a run of consecutive steps first..last. Two runs share
@@ -273,12 +295,14 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
     // instruction counts to 0.1 %); runs of unequal length differ by one step.
     shared_gradient.resize(threads);
     shared_hessian.resize(threads);
+    ii_jacobian.resize(jacobians_needed ? 2 * static_cast<std::size_t>(threads) * m : 0);
     std::vector<int> shared_shell(threads, -1);
 #pragma omp parallel num_threads(threads)
     {
       const int t = omp_get_thread_num(), count = omp_get_num_threads();
       const int first = 1 + t * steps / count, last = (t + 1) * steps / count;
-      DerivativeTarget mine = target;
+      DerivativeTarget mine = windowed;
+      mine.jacobians = ii_jacobian.data() + 2 * static_cast<std::size_t>(t) * m;
       if (t > 0) {
         const int s = shared_shell[t] = first - 1;
         mine.private_shell = s;
@@ -287,7 +311,11 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
         mine.private_gradient = shared_gradient[t].data();
         mine.private_hessian = shared_hessian[t].data();
       }
-      for (int k = first; k <= last; ++k) faces(element, k, 0, m, mine);
+      fill_jacobians(first - 1, mine);
+      for (int k = first; k <= last; ++k) {
+        fill_jacobians(k, mine);
+        faces(element, k, 0, m, mine);
+      }
       for (int s = first; s < last; ++s) faces(curvature, s, 0, m, target);
 #pragma omp barrier
       if (t > 0) faces(curvature, first - 1, m / 2, m, mine);
@@ -306,12 +334,18 @@ void PathEnergy::Impl::for_each_element(const DerivativeTarget& target, const El
     }
   } else {
     // Few steps: steps of one parity and faces of one colour share no unknown.
+    // Every shell's Jacobians are kept (K + 1 < threads: no more than the windows).
+    ii_jacobian.resize(jacobians_needed ? static_cast<std::size_t>(steps + 1) * m : 0);
+    DerivativeTarget all = target;
+    all.jacobians = ii_jacobian.data();
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (int s = 0; s <= steps; ++s) fill_jacobians(s, all);
     for (int parity = 1; parity >= 0; --parity)
       for (const auto& colour : layout.colors) {
         const int count = static_cast<int>(colour.size());
         const int parity_steps = (steps - parity) / 2 + parity;  // steps k with k % 2 == parity, 1 <= k <= K
 #pragma omp parallel for schedule(dynamic, 8) num_threads(threads)
-        for (int e = 0; e < parity_steps * count; ++e) element(2 * (e / count) + 2 - parity, colour[e % count], target);
+        for (int e = 0; e < parity_steps * count; ++e) element(2 * (e / count) + 2 - parity, colour[e % count], all);
       }
     for (const auto& colour : layout.colors) {
       const int count = static_cast<int>(colour.size());
@@ -330,7 +364,7 @@ void PathEnergy::Impl::scatter_blocks(int f, int first_shell, const DerivativeTa
                                       const Column& column_blocks) const {
   const auto& st = stencils[f];
   const int slots = layout.stencil_slots;
-  const int* outer = layout.pattern.outerIndexPtr();
+  const int* outer = layout.outer.data();
   std::array<int, 6> free;
   for (int i = 0; i < slots; ++i) free[i] = st.vertex[i] < 0 ? -1 : layout.free_index[st.vertex[i]];
   for (int sj = 0; sj < Sides; ++sj) {
@@ -386,7 +420,7 @@ void PathEnergy::Impl::scatter_gradient(const Vec<36>& local, int f, int first_s
 double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::VectorXd* grad,
                                   Eigen::SparseMatrix<double>* hess, std::vector<EnergyTerms>* step_terms,
                                   bool projected_hessian) const {
-  const Eigen::Index n = layout.pattern.rows();
+  const Eigen::Index n = layout.size;
   if (x.size() != n)
     throw InputError("path energy: " + std::to_string(x.size()) + " unknowns given, " + std::to_string(n) + " expected");
   if (!x.allFinite()) return kInfinity;
@@ -397,11 +431,12 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
   alpha.assign(w_mem.size(), Vec3::Zero());
   bending_values = bending || step_terms != nullptr;
   projected = projected_hessian;
-  if (bending_values) second_fundamental_forms(bending && order != Order::kValue);
+  jacobians_needed = bending && order != Order::kValue;
+  if (bending_values) second_fundamental_forms();
   double* hess_values = nullptr;
   if (grad) grad->setZero(n);
   if (hess) {
-    if (!has_pattern(*hess)) *hess = layout.pattern;
+    if (!has_pattern(*hess)) *hess = layout.pattern();
     hess_values = hess->valuePtr();
     const Eigen::Index nnz = hess->nonZeros();
 #pragma omp parallel for schedule(static) num_threads(threads)
@@ -479,7 +514,8 @@ PathEnergy& PathEnergy::operator=(PathEnergy&&) noexcept = default;
 int PathEnergy::steps() const { return impl_->steps; }
 int PathEnergy::num_vertices() const { return impl_->topology.num_vertices; }
 int PathEnergy::num_free_vertices() const { return impl_->layout.num_free; }
-Eigen::Index PathEnergy::num_unknowns() const { return impl_->layout.pattern.rows(); }
+Eigen::Index PathEnergy::num_unknowns() const { return impl_->layout.size; }
+Eigen::Index PathEnergy::hessian_nonzeros() const { return impl_->layout.nonzeros(); }
 const Topology& PathEnergy::topology() const { return impl_->topology; }
 const Material& PathEnergy::material() const { return impl_->material; }
 const std::vector<int>& PathEnergy::fixed_vertices() const { return impl_->fixed; }
@@ -539,6 +575,9 @@ double PathEnergy::projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMatr
   return impl_->evaluate(x, Order::kHessian, grad ? grad : &scratch, &upper, nullptr, true);
 }
 
-const Eigen::SparseMatrix<double>& PathEnergy::hessian_pattern() const { return impl_->layout.pattern; }
+const Eigen::SparseMatrix<double>& PathEnergy::hessian_pattern() const {
+  if (!impl_->pattern) impl_->pattern = std::make_unique<Eigen::SparseMatrix<double>>(impl_->layout.pattern());
+  return *impl_->pattern;
+}
 
 }  // namespace shellnewton
