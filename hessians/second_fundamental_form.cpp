@@ -1,5 +1,6 @@
 #include "second_fundamental_form.h"
 
+#include <algorithm>
 #include <array>
 
 namespace shellnewton::kernels {
@@ -169,6 +170,15 @@ Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 
     jacobian->block<1, 3>(k, 3 * i) -= 2.0 * dN.transpose();  // ∂e_k/∂q_{k+1} = −I
   }
   return ii;
+}
+
+double min_edge_normal_sum(const Vec<18>& q, const NeighborMask& mask) {
+  const TriangleNormal face(q, 0, 1, 2, false);
+  double smallest = 2.0;
+  for (int i = 0; i < 3; ++i)
+    if (mask.present[i])
+      smallest = std::min(smallest, (face.n + TriangleNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i, false).n).norm());
+  return smallest;
 }
 
 Mat<18, 18> second_fundamental_form_hessian_upper(const Vec<18>& q, const NeighborMask& mask, const Vec3& alpha) {

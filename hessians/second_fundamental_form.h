@@ -14,6 +14,13 @@ namespace shellnewton::kernels {
 /// `jacobian` is not null, its 3 by 18 Jacobian (row k = ∂II_k/∂q).
 Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 18>* jacobian);
 
+/// min_i |n + n'_i| over the face's interior edges (2 where it has none):
+/// 2 cos(θ/2) for the largest dihedral angle θ between the face's normal and
+/// a neighbour's. It falls to 0 where two faces fold onto each other, and
+/// there N_i is undefined and ∂N_i/∂q grows like 1 / |n + n'_i| (see
+/// docs/folds.md).
+double min_edge_normal_sum(const Vec<18>& q, const NeighborMask& mask);
+
 /// The 18 by 18 Hessian of Σ_k α_k II_k with respect to the stencil.
 /// The weighted form is what assembly needs and costs one Hessian, not three.
 Mat<18, 18> second_fundamental_form_hessian(const Vec<18>& q, const NeighborMask& mask, const Vec3& alpha);

@@ -41,6 +41,19 @@ class PathEnergy {
   void set_threads(int threads);  ///< >= 1; default: OpenMP's default
   int threads() const;
 
+  /// The fold barrier δ (docs/folds.md). Where two adjacent faces fold onto
+  /// each other (n + n' → 0) the paper's edge normal N_e = (n + n')/|n + n'|
+  /// is undefined and the bending gradient grows like 1/|n + n'|. With δ > 0
+  /// (and η > 0), E, its gradient and Hessian are +∞ at any path with an
+  /// interior edge of a free shell where |n + n'| < δ, as at a collapsed
+  /// triangle, so that line searches and trust regions treat a fold as the
+  /// boundary of the domain; elsewhere E is unchanged. 0 (the default) is the
+  /// paper's energy; solve() sets SolverOptions::fold_barrier for its run.
+  void set_fold_barrier(double threshold);  ///< 0 <= threshold < 2
+  double fold_barrier() const;
+  /// min |n + n'| over the interior edges of the free shells at x (2 if there are none).
+  double min_edge_normal_sum(const Eigen::VectorXd& x) const;
+
   /// The linear interpolation of start and end (the paper's initialisation).
   Eigen::VectorXd linear_interpolation() const;
   /// All K+1 shells of the path with interior unknowns x.

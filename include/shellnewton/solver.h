@@ -65,6 +65,9 @@ struct SolverOptions {
   double gradient_tolerance = -1.0;
   int max_iterations = 200;
   int threads = 0;  ///< 0: OpenMP's default
+  /// The fold barrier δ of the solve (PathEnergy::set_fold_barrier; 0 <= δ < 2):
+  /// no iterate has an edge with |n + n'| < δ. The default and why: docs/folds.md.
+  double fold_barrier = 1e-3;
 
   // Backend-specific options (ignored by the other backends).
   KinsolLinearSolver kinsol_linear_solver = KinsolLinearSolver::kDirect;  ///< kinsol

@@ -45,6 +45,7 @@ struct PathEnergy::Impl {
   Material material;
   std::vector<int> fixed;
   int threads = omp_get_max_threads();
+  double fold_barrier = 0.0;  // E = +∞ where a free shell has |n + n'| below it (0: the paper's energy)
   std::vector<detail::FaceStencil> stencils;
   std::vector<char> face_has_free;  // some vertex of the face's stencil is free
   detail::HessianLayout layout;
@@ -94,6 +95,7 @@ struct PathEnergy::Impl {
   double evaluate(const Eigen::VectorXd& x, Order order, Eigen::VectorXd* grad, Eigen::SparseMatrix<double>* hess,
                   std::vector<EnergyTerms>* step_terms, bool projected_hessian = false) const;
   void second_fundamental_forms(bool jacobians) const;
+  double min_edge_normal_sum() const;
   void element(int k, int f, Order order, const DerivativeTarget& target) const;
   void curvature_hessian(int s, int f, const DerivativeTarget& target) const;
   template <class Element, class Curvature>
@@ -117,6 +119,17 @@ void PathEnergy::Impl::second_fundamental_forms(bool jacobians) const {
     ii[e] = kernels::second_fundamental_form(detail::gather_stencil(shells[s], stencils[f]), stencils[f].mask,
                                              jac ? &ii_jacobian[e] : nullptr);
   }
+}
+
+// min |n + n'| over the interior edges of the free shells in `shells`.
+double PathEnergy::Impl::min_edge_normal_sum() const {
+  const int m = num_faces();
+  double smallest = 2.0;
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(min : smallest)
+  for (int e = m; e < steps * m; ++e)  // shells 1 .. K−1
+    smallest = std::min(smallest, kernels::min_edge_normal_sum(detail::gather_stencil(shells[e / m], stencils[e % m]),
+                                                               stencils[e % m].mask));
+  return smallest;
 }
 
 // One step k (shells k−1 → k), one face f: value, and with `order` its gradient
@@ -391,6 +404,7 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
     throw InputError("path energy: " + std::to_string(x.size()) + " unknowns given, " + std::to_string(n) + " expected");
   if (!x.allFinite()) return kInfinity;
   build_shells(x);
+  if (bending && fold_barrier > 0.0 && min_edge_normal_sum() < fold_barrier) return kInfinity;
   const int m = num_faces();
   w_mem.assign(static_cast<std::size_t>(steps) * m, 0.0);
   w_bend.assign(w_mem.size(), 0.0);
@@ -488,6 +502,21 @@ void PathEnergy::set_threads(int threads) {
   impl_->threads = threads;
 }
 int PathEnergy::threads() const { return impl_->threads; }
+
+void PathEnergy::set_fold_barrier(double threshold) {
+  if (!(threshold >= 0.0 && threshold < 2.0))
+    throw InputError("invalid parameter fold barrier = " + std::to_string(threshold) + ": must be in [0, 2)");
+  impl_->fold_barrier = threshold;
+}
+double PathEnergy::fold_barrier() const { return impl_->fold_barrier; }
+
+double PathEnergy::min_edge_normal_sum(const Eigen::VectorXd& x) const {
+  if (x.size() != impl_->layout.pattern.rows())
+    throw InputError("path energy: " + std::to_string(x.size()) + " unknowns given, " +
+                     std::to_string(impl_->layout.pattern.rows()) + " expected");
+  impl_->build_shells(x);
+  return impl_->min_edge_normal_sum();
+}
 
 Eigen::VectorXd PathEnergy::linear_interpolation() const {
   std::vector<Vertices> path(steps() + 1);

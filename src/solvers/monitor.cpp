@@ -63,6 +63,7 @@ SolveMonitor::SolveMonitor(PathEnergy& energy, const SolverOptions& options, Sol
 double SolveMonitor::energy(const Eigen::VectorXd& x) {
   const auto start = Clock::now();
   const double value = energy_.energy(x);
+  count_fold(x, value);
   ++summary_.energy_evaluations;
   summary_.timings.line_search += seconds_since(start);
   return value;
@@ -71,6 +72,7 @@ double SolveMonitor::energy(const Eigen::VectorXd& x) {
 double SolveMonitor::gradient(const Eigen::VectorXd& x, Eigen::VectorXd& grad) {
   const auto start = Clock::now();
   const double value = energy_.gradient(x, grad);
+  count_fold(x, value);
   ++summary_.energy_evaluations;
   ++summary_.gradient_evaluations;
   summary_.timings.assembly += seconds_since(start);
@@ -115,9 +117,17 @@ bool SolveMonitor::record(int iteration, double path_energy, double gradient_nor
   return !options_.progress || options_.progress(record);
 }
 
+void SolveMonitor::count_fold(const Eigen::VectorXd& x, double value) {
+  if (std::isinf(value) && energy_.fold_barrier() > 0 && energy_.min_edge_normal_sum(x) < energy_.fold_barrier())
+    ++fold_rejections_;
+}
+
 void SolveMonitor::finish(Status status, std::string message, double path_energy, double gradient_norm) {
   summary_.status = status;
   summary_.message = std::move(message);
+  if (status != Status::kConverged && fold_rejections_ > 0)
+    summary_.message += "; " + std::to_string(fold_rejections_) + " trial points were folds (|n + n'| < " +
+                        format(energy_.fold_barrier()) + ", E = +inf there: docs/folds.md)";
   summary_.path_energy = path_energy;
   summary_.gradient_norm = gradient_norm;
   const double paper = paper_gradient_tolerance(energy_);

@@ -50,6 +50,8 @@ class SolveMonitor {
 
  private:
   using Clock = std::chrono::steady_clock;
+  // Counts a trial point that the fold barrier put outside the domain.
+  void count_fold(const Eigen::VectorXd& x, double value);
   static double seconds_since(Clock::time_point start) {
     return std::chrono::duration<double>(Clock::now() - start).count();
   }
@@ -57,6 +59,7 @@ class SolveMonitor {
   const SolverOptions& options_;
   SolverSummary& summary_;
   Clock::time_point start_ = Clock::now();
+  long fold_rejections_ = 0;
 };
 
 /// RMS distance of a shell's vertices from their centroid: the length that

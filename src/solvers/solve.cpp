@@ -72,6 +72,8 @@ std::string SolverOptions::validate() const {
   if (std::isnan(gradient_tolerance)) return "invalid gradient tolerance: NaN";
   if (max_iterations < 0) return "invalid max iterations " + std::to_string(max_iterations) + ": must be >= 0";
   if (threads < 0) return "invalid threads " + std::to_string(threads) + ": must be >= 1 (or 0 for the default)";
+  if (!(fold_barrier >= 0 && fold_barrier < 2))
+    return "invalid fold barrier " + std::to_string(fold_barrier) + ": must be in [0, 2)";
   if (memory < 0) return "invalid memory " + std::to_string(memory) + ": must be >= 1 (or 0 for the default)";
   if (!(wolfe_c1 > 0 && wolfe_c1 < wolfe_c2 && wolfe_c2 < 1))
     return "invalid strong Wolfe constants c1 = " + std::to_string(wolfe_c1) + ", c2 = " + std::to_string(wolfe_c2) +
@@ -97,6 +99,13 @@ SolverSummary solve(PathEnergy& energy, const SolverOptions& options, Eigen::Vec
   summary.backend = options.backend;
   if (options.threads > 0) energy.set_threads(options.threads);
   detail::SolveMonitor monitor(energy, options, summary);
+  // The barrier holds for this solve only: the caller's energy is left as it was.
+  struct RestoreFoldBarrier {
+    PathEnergy& energy;
+    double previous;
+    ~RestoreFoldBarrier() { energy.set_fold_barrier(previous); }
+  } restore{energy, energy.fold_barrier()};
+  energy.set_fold_barrier(options.fold_barrier);
   entry(options.backend).minimize(monitor, options, x);
   return summary;
 }
