@@ -279,6 +279,25 @@ TEST(NewtonIndefinite, IndefiniteStartConvergesAndTheShiftVanishes) {
   EXPECT_TRUE(s.paper_criterion_met);
 }
 
+// Stiff bending (newton.cpp, "Stiff bending"): on the bumps plate (boundary
+// fixed, K = 2) with η = 10 the projected phase stalled (before the stall
+// rule: the 200-iteration limit with ‖∇E‖ = 3.5, 6 factorisations); once it
+// is detected the shifted exact Hessian takes over (measured: converged in
+// 164 iterations, E = 384.62993).
+TEST(NewtonStiff, ConvergesOnTheBumpsWithEtaTen) {
+  const Scene scene = bundled_scene("bumps/bumps_0.ply", "bumps/bumps_1.ply", "bumps/bumps_fixed.txt");
+  PathEnergy e = make_energy(scene, 2, Material{1.0, 1.0, 10.0});
+  e.set_threads(2);
+  VectorXd x = e.linear_interpolation();
+  SolverOptions o;
+  o.gradient_tolerance = 1e-7;
+  o.max_iterations = 300;
+  const SolverSummary s = solve_and_print("bumps K=2, eta 10", e, o, x);
+  ASSERT_EQ(s.status, Status::kConverged) << s.message;
+  EXPECT_LE(s.gradient_norm, 1e-7);
+  EXPECT_TRUE(counts_consistent(s, e.steps() - 1));
+}
+
 // ---------------------------------------------------------------------------
 // 5. The round-off floor
 //

@@ -22,6 +22,19 @@
 // kRetryRatio times its value at the failed try (fewer failed
 // factorisations; the minimiser's basin is approached meanwhile).
 //
+// Stiff bending. The projected Hessian leaves out the curvature of II
+// weighted by ∂W_bend/∂Δ, a term ∝ η: for a stiff shell it is a poor model
+// and the projected phase converges only linearly, at a rate near 1. On the
+// finger with η = 1 (K = 8, fixed base) the exact Hessian was still
+// indefinite at ‖∇E‖ ≈ 19; the projected phase then took unit steps with
+// ‖∇E‖ between 10 and 30 for 190 iterations, never reaching the retry
+// threshold, and stopped at the iteration limit. So a projected phase that
+// has not reached the threshold within kStallIterations iterations after a
+// failed try has stalled: the exact Hessian takes over for good, made
+// positive definite by the shift ladder as without fixed vertices (floor
+// 0.1 ‖∇E‖ / r, the shift following ‖∇E‖ down), which converges like
+// Levenberg–Marquardt and then quadratically.
+//
 // Exact phase without fixed vertices. The Hessian has a 6(K−1)-dimensional
 // near-null space of rigid motions of the interior shells (SPEC §2), whose
 // eigenvalues are O(‖∇E‖) of either sign, so the unshifted Hessian is rarely
@@ -86,6 +99,7 @@ constexpr double kEnergyRoundOff = 1e-14;  // relative change of E below its rou
 constexpr int kMaxShiftIncreases = 40;
 constexpr double kRotationShift = 0.1;  // × ‖∇E‖ / r: the rotation modes' scale, where a failed ladder resumes
 constexpr double kRetryRatio = 0.25;  // after an indefinite exact Hessian, ‖∇E‖ must fall this much before the next try
+constexpr int kStallIterations = 10;  // projected iterations after a failed try that fail to do so: a stall
 constexpr double kMaxForcing = 0.5;   // CG's relative residual on a reused factorisation, at most
 constexpr int kMaxReuseIterations = 20;  // CG iterations on a reused factorisation before a new one pays
 
@@ -148,6 +162,11 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   double forcing = kMaxForcing;  // CG's relative residual, for the next reused factorisation
   // Without fixed vertices the exact Hessian has the rigid near-null space.
   const bool rigid_modes = monitor.path().fixed_vertices().empty();
+  // Whether an exact Hessian that is not positive definite is shifted (the
+  // ladder) rather than replaced by the projected one: always without fixed
+  // vertices, with them once the projected phase has stalled.
+  bool shift_exact = rigid_modes;
+  int projected_since_failure = -1;  // projected iterations since the last failed exact try (-1: none failed)
   const double radius = rms_radius(monitor.path().shells(x).front());
   bool exact = false;  // the phase: projected Hessian first
   double retry_below = std::numeric_limits<double>::infinity();  // the exact Hessian is tried when ‖∇E‖ is below
@@ -177,7 +196,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     // Where a shift ladder goes after its first failure: the rotations' scale
     // when they are free and the Hessian exact, else β.
     const auto ladder_floor = [&] {
-      return exact && rigid_modes ? std::max(beta, kRotationShift * gradient_norm / radius) : beta;
+      return exact && shift_exact ? std::max(beta, kRotationShift * gradient_norm / radius) : beta;
     };
     // The Newton system (H + τI) d = −∇E of the phase's H: by CG on the last
     // factorisation if it still serves, else by a new one.
@@ -186,7 +205,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
         const CgStop stop = reused_factor_step(monitor, cholesky, hessian, shift, grad, forcing, direction);
         if (stop == CgStop::kResidual) return true;
         // With fixed vertices negative curvature of the exact H means it is indefinite.
-        if (stop == CgStop::kNegativeCurvature && exact && !rigid_modes) return false;
+        if (stop == CgStop::kNegativeCurvature && exact && !shift_exact) return false;
       }
       factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, ladder_floor(), attempts);
       if (factor_ready) direction = monitor.linear_algebra([&] { return Eigen::VectorXd(-cholesky.solve(grad)); });
@@ -197,10 +216,11 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
       shift = shift * shift_decrease < beta ? 0.0 : shift * shift_decrease;
       // With fixed vertices an exact Hessian that is not positive definite is
       // indefinite (no rigid mode to blame): this step uses the projected one.
-      solved = solve_system(rigid_modes ? kMaxShiftIncreases : 1);
+      solved = solve_system(shift_exact ? kMaxShiftIncreases : 1);
       if (!solved) {
         exact = false;
         retry_below = kRetryRatio * gradient_norm;
+        projected_since_failure = 0;
         beta = assemble();
       }
     }
@@ -265,6 +285,9 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
                             gradient_norm);
     if (!exact && step == 1.0 && gradient_norm <= retry_below) {
       exact = true;
+      shift = 0.0;
+    } else if (!exact && projected_since_failure >= 0 && ++projected_since_failure >= kStallIterations) {
+      exact = shift_exact = true;
       shift = 0.0;
     }
   }
