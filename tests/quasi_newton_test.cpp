@@ -363,6 +363,31 @@ TEST(QuasiNewtonSolve, ToleranceZeroEndsInALineSearchFailure) {
   }
 }
 
+// Near the round-off of E the plain sufficient decrease test compares
+// noise and fails; the approximate Wolfe conditions (LineSearchOptions::
+// energy_slack) judge such a step by its slope. lbfgs with the plain test
+// stops at some ‖∇E‖ with a line-search failure; with the slack it goes on
+// to a tenth of that.
+TEST(QuasiNewtonSolve, EnergySlackReachesBelowThePlainTestsFloor) {
+  const SmallScene s = small_scenes()[2];
+  const PathEnergy e = make_energy(s.scene, s.steps);
+  const auto run = [&](double slack, double tolerance) {
+    QuasiNewtonControl c = control_to(tolerance, 20000);
+    c.line_search.energy_slack = slack;
+    VectorXd x = e.linear_interpolation();
+    return minimize_quasi_newton(path_objective(e), *make_lbfgs(default_memory()), c, x);
+  };
+  const QuasiNewtonResult plain = run(0.0, 0.0);
+  ASSERT_EQ(plain.status, Status::kLineSearchFailed) << plain.message;
+  const QuasiNewtonResult slack = run(1e-12, 0.1 * plain.gradient_norm);
+  EXPECT_EQ(slack.status, Status::kConverged) << slack.message;
+  const QuasiNewtonResult floor = run(1e-12, 0.0);
+  std::printf("lbfgs: plain test fails at |grad E| = %.3e after %d iterations (E = %.15e); with the slack "
+              "%.3e after %d; its own floor %.3e after %d (%s)\n",
+              plain.gradient_norm, plain.iterations, plain.value, slack.gradient_norm, slack.iterations,
+              floor.gradient_norm, floor.iterations, floor.message.c_str());
+}
+
 TEST(QuasiNewtonSolve, DenseInverseOnlyForSmallProblems) {
   SolverOptions o;
   o.backend = Backend::kDfp;

@@ -57,7 +57,9 @@ class Search {
     for (bool first = true;; first = false) {
       if (result_.value_evaluations >= options_.max_evaluations) return budget_exhausted(previous.t, t);
       Point p = value_at(t);
-      if (!decreases_enough(p) || (!first && p.value >= previous.value)) return zoom(previous, p);
+      // Within the slack E cannot tell, and the slope decides (approximate Wolfe).
+      if (!within_slack(p) && (!decreases_enough(p) || (!first && p.value >= previous.value)))
+        return zoom(previous, p);
       evaluate_slope(p);
       if (curvature_holds(p)) return accept(p);
       if (p.slope >= 0) return zoom(p, previous);
@@ -79,7 +81,7 @@ class Search {
         return fail(LineSearchStatus::kRoundOff, "the bracket [" + format(a) + ", " + format(b) +
                                                      "] shrank to the round-off of the step");
       Point p = value_at(zoom_trial(lo, hi));
-      if (!decreases_enough(p) || p.value >= lo.value) {
+      if (!within_slack(p) && (!decreases_enough(p) || p.value >= lo.value)) {
         hi = p;
         continue;
       }
@@ -101,6 +103,11 @@ class Search {
     ++result_.slope_evaluations;
   }
   bool decreases_enough(const Point& p) const { return p.value <= value0_ + options_.c1 * p.t * slope0_; }
+  // Hager & Zhang's energy slack: φ(t) within round-off of φ(0), where the
+  // sufficient decrease test compares noise and only the slope is reliable.
+  bool within_slack(const Point& p) const {
+    return options_.energy_slack > 0 && p.value <= value0_ + options_.energy_slack * std::abs(value0_);
+  }
   bool curvature_holds(const Point& p) const { return std::abs(p.slope) <= options_.c2 * std::abs(slope0_); }
 
   LineSearchResult accept(const Point& p) {

@@ -8,6 +8,9 @@
 // domain: a collapsed triangle); such a trial point ends the bracket on the
 // right and the search backtracks into it by bisection instead of failing.
 //
+// Near round-off (LineSearchOptions::energy_slack) the approximate Wolfe
+// conditions of Hager & Zhang replace the sufficient decrease.
+//
 // Evaluations: φ(t) first and φ'(t) only where the sufficient decrease holds
 // (only there does the curvature condition decide anything). A trial point
 // therefore costs an energy, and a gradient when it decreases E enough; the
@@ -25,6 +28,14 @@ struct LineSearchOptions {
   /// Steps below this change nothing (x + t d = x in floating point): a
   /// bracket within [0, min_step] ends the search as round-off.
   double min_step = 0.0;
+  /// Hager & Zhang's approximate Wolfe conditions (SIAM J. Optim. 16, 2005):
+  /// a trial point whose φ(t) exceeds φ(0) + c1 t φ'(0) but not
+  /// φ(0) + energy_slack |φ(0)| — where the change of φ is at its round-off
+  /// and the decrease test compares noise — is judged by its slope alone:
+  /// accepted when |φ'(t)| <= c2 |φ'(0)| (which implies their approximate
+  /// decrease (2 c1 − 1) φ'(0) >= φ'(t) for c2 < 1 − 2 c1), else it bounds
+  /// the bracket by the sign of φ'(t). 0: the plain strong Wolfe conditions.
+  double energy_slack = 0.0;
 };
 
 /// φ(t) (+∞ outside the domain), and φ'(t) written to *slope when slope is not null.

@@ -19,6 +19,7 @@
 #include "solvers/quasi_newton.h"
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <deque>
@@ -41,6 +42,15 @@ using Eigen::VectorXd;
 // 3794 on the double square for m = 5, 10, 20, 50. m = 10 is as good as
 // any larger m for lbfgs and best or near it for dfp.
 constexpr int kDefaultMemory = 10;
+// The line search's energy slack (line_search.h), relative to |E|: above the
+// round-off of E (a sum of one term per face and step, relative error
+// ~1e-15), below any decrease that matters; newton-cg's kResolvedDecrease.
+constexpr double kEnergySlack = 1e-12;
+// At the gradient's own round-off floor the slope is noise too, and with
+// the slack steps go on for ever: this many in a row that change E only
+// within the slack and do not lower the smallest ‖∇E‖ so far end the solve
+// (line_search_failed, at the floor).
+constexpr int kMaxRoundOffStall = 50;
 // 8 n² bytes for the dense inverse: 200 MB at this size.
 constexpr Eigen::Index kMaxDenseUnknowns = 5000;
 
@@ -191,6 +201,8 @@ QuasiNewtonResult minimize_quasi_newton(const Objective& objective, InverseHessi
     return finish(Status::kInterrupted, "interrupted at the start");
 
   VectorXd trial, trial_grad;  // the last point where the line search took a gradient
+  double smallest_gradient_norm = result.gradient_norm;
+  int round_off_stall = 0;
   for (int iteration = 1;; ++iteration) {
     if (result.gradient_norm <= control.tolerance)
       return finish(Status::kConverged, "gradient norm " + format(result.gradient_norm) + " <= tolerance " +
@@ -223,6 +235,8 @@ QuasiNewtonResult minimize_quasi_newton(const Objective& objective, InverseHessi
     if (control.on_step) control.on_step(x, direction, search.step);
     // The accepted point is the last one whose gradient the search took.
     inverse_hessian.update(trial - x, trial_grad - grad);
+    const bool energy_unresolved =
+        std::abs(search.value - result.value) <= control.line_search.energy_slack * std::abs(result.value);
     x = trial;
     grad = trial_grad;
     result.value = search.value;
@@ -230,6 +244,15 @@ QuasiNewtonResult minimize_quasi_newton(const Objective& objective, InverseHessi
     result.iterations = iteration;
     if (!control.record(iteration, result.value, result.gradient_norm, search.step))
       return finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration));
+    round_off_stall = energy_unresolved && result.gradient_norm >= smallest_gradient_norm ? round_off_stall + 1 : 0;
+    smallest_gradient_norm = std::min(smallest_gradient_norm, result.gradient_norm);
+    if (round_off_stall >= kMaxRoundOffStall && result.gradient_norm > control.tolerance)
+      return finish(Status::kLineSearchFailed,
+                    "line search failed in iteration " + std::to_string(iteration) + ": E is at its round-off and " +
+                        std::to_string(kMaxRoundOffStall) +
+                        " steps in a row did not lower the gradient norm " +
+                        format(smallest_gradient_norm) + " (the round-off floor; tolerance " +
+                        format(control.tolerance) + ")");
   }
 }
 
@@ -244,6 +267,7 @@ void minimize_with(SolveMonitor& monitor, const SolverOptions& options, VectorXd
   control.max_iterations = options.max_iterations;
   control.line_search.c1 = options.wolfe_c1;
   control.line_search.c2 = options.wolfe_c2;
+  control.line_search.energy_slack = kEnergySlack;
   control.record = [&](int iteration, double value, double gradient_norm, double step) {
     monitor.summary().skipped_updates = inverse_hessian.skipped_updates();
     return monitor.record(iteration, value, gradient_norm, step);
