@@ -67,6 +67,9 @@ struct SolverOptions {
   int threads = 0;  ///< 0: OpenMP's default
   /// At most this many threads: far more makes OpenMP fail to start them (a crash).
   static constexpr int kMaxThreads = 1024;
+  /// The fold barrier δ of the solve (PathEnergy::set_fold_barrier; 0 <= δ < 2):
+  /// no iterate has an edge with |n + n'| < δ. The default and why: docs/folds.md.
+  double fold_barrier = 1e-3;
 
   // Backend-specific options (ignored by the other backends).
   KinsolLinearSolver kinsol_linear_solver = KinsolLinearSolver::kDirect;  ///< kinsol
