@@ -75,6 +75,9 @@ add_library(shellnewton_lib SHARED
   src/solvers/line_search.cpp
   src/solvers/quasi_newton.cpp
   src/solvers/solve.cpp
+  src/solvers/rigid_modes.cpp
+  src/solvers/second_order_check.cpp
+  src/solvers/saddle_escape.cpp
   src/io/output.cpp
 )
 add_library(shellnewton::shellnewton ALIAS shellnewton_lib)

@@ -159,18 +159,27 @@ TEST_P(BackendInterface, ProgressCallbackExceptionsReachTheCaller) {
   }
 }
 
-// Nothing to do: a start within the tolerance (its Hessian is indefinite: a
-// backend that checks the inertia there reports a saddle), or K = 1 (no
-// unknowns, E = W[start, end]).
+// Nothing to do: a start within the tolerance (its Hessian is indefinite:
+// the second-order check reports a saddle, here not left), or K = 1 (no
+// unknowns, E = W[start, end]). Without the check the start is stationary.
 TEST_P(BackendInterface, ReturnsAtOnceWhenThereIsNothingToDo) {
   SolverOptions o = options();
   o.gradient_tolerance = 2.0 * gradient_norm(energy_, start_);
+  o.max_saddle_escapes = 0;
   VectorXd x = start_;
   const SolverSummary s = solve(energy_, o, x);
-  const bool inertia_check = GetParam().inertia_check;
-  EXPECT_EQ(s.status, inertia_check ? Status::kSaddle : Status::kConverged) << s.message;
+  EXPECT_EQ(s.status, Status::kSaddle) << s.message;
   EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, inertia_check ? 1 : 0);
+  EXPECT_EQ(s.hessian_evaluations, 1);
+  EXPECT_TRUE(s.second_order_checked);
+  EXPECT_GE(s.negative_eigenvalues, 1);
+  EXPECT_LT(s.lowest_eigenvalue, 0.0);
+  EXPECT_EQ(s.rigid_modes, 6 * (energy_.steps() - 1));
+  EXPECT_EQ(x, start_);
+  o.second_order_check = false;
+  const SolverSummary unchecked = solve(energy_, o, x);
+  EXPECT_EQ(unchecked.status, Status::kStationary) << unchecked.message;
+  EXPECT_EQ(unchecked.hessian_evaluations, 0);
   EXPECT_EQ(x, start_);
 
   PathEnergy single_step = make_energy(scene_, 1);

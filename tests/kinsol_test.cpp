@@ -1,8 +1,9 @@
 // The kinsol backend (src/solvers/kinsol.cpp) through solve(), in both
 // variants (direct: CHOLMOD LLᵀ, MUMPS LDLᵀ when indefinite; krylov: SPGMR
 // with a CHOLMOD preconditioner): at a stationary point that is not a
-// minimum it reports saddle, and the direct variant's indefinite systems go
-// to LDLᵀ. (The interface every backend shares and the agreement with newton
+// minimum it ends, and the shared second-order check reports a saddle (the
+// escape from it is off here: saddle_escape.h, stability_test), and the
+// direct variant's indefinite systems go to LDLᵀ. (The interface every backend shares and the agreement with newton
 // on the small scenes are tested in backend_interface_test.)
 //
 // Every solve runs on one thread (ctest runs two test processes at once).
@@ -78,6 +79,13 @@ VectorXd hessian_eigenvalues(const PathEnergy& e, const VectorXd& x) {
   return Eigen::SelfAdjointEigenSolver<MatrixXd>(dense, Eigen::EigenvaluesOnly).eigenvalues();
 }
 
+// tight_options for kinsol, reporting a saddle instead of leaving it.
+SolverOptions saddle_options(const PathEnergy& e, const VectorXd& x, KinsolLinearSolver variant) {
+  SolverOptions o = tight_options(e, x, Backend::kKinsol, variant);
+  o.max_saddle_escapes = 0;
+  return o;
+}
+
 double max_abs_z(const PathEnergy& e, const VectorXd& x) {
   double z = 0.0;
   for (const Vertices& shell : e.shells(x)) z = std::max(z, shell.col(2).cwiseAbs().maxCoeff());
@@ -93,7 +101,7 @@ TEST_P(KinsolSaddle, FlatStationaryPointOfABucklingPlateIsASaddle) {
   VectorXd x = start;
   ASSERT_EQ(max_abs_z(e, x), 0.0);
   const SolverSummary s =
-      solve_and_print("turned plate, kinsol " + to_string(GetParam()), e, tight_options(e, x, Backend::kKinsol, GetParam()), x);
+      solve_and_print("turned plate, kinsol " + to_string(GetParam()), e, saddle_options(e, x, GetParam()), x);
   ASSERT_EQ(s.status, Status::kSaddle) << s.message;
   EXPECT_LE(s.gradient_norm, s.gradient_tolerance);
   EXPECT_NE(s.message.find("not a minimum"), std::string::npos) << s.message;
@@ -134,7 +142,7 @@ TEST_P(KinsolSaddle, FlatStationaryPointOfABucklingPlateIsASaddle) {
   EXPECT_LT(n.path_energy, 0.5 * s.path_energy);
   EXPECT_GT(hessian_eigenvalues(e, y)[0], 0.0);
   VectorXd z = bumped_start;
-  const SolverSummary k = solve(e, tight_options(e, z, Backend::kKinsol, GetParam()), z);
+  const SolverSummary k = solve(e, saddle_options(e, z, GetParam()), z);
   std::printf("bumped start: kinsol %s after %d iterations, E %.15g, |z| up to %.3g\n", to_string(k.status).c_str(),
               k.iterations, k.path_energy, max_abs_z(e, z));
   EXPECT_EQ(k.status, Status::kSaddle) << k.message;
@@ -192,28 +200,26 @@ TEST(KinsolDirectIndefinite, SolvesIndefiniteNewtonSystemsByLdltAndAgreesWithNew
 }
 
 
-// At the turned plate's saddle (section 2) the message gives the saddle's
-// index: the negative eigenvalues of H + δI, δ = 1e-8 max|diag H| (no rigid
-// modes, the boundary is fixed), by the LDLᵀ's inertia; dense eigenvalues
-// agree.
+// At the turned plate's saddle (section 2) the summary and the message give
+// the saddle's index: the negative eigenvalues of H + δI, δ = 1e-8 max|diag
+// H| (no rigid modes, the boundary is fixed), by the LDLᵀ's inertia, and
+// its lowest eigenvalue; dense eigenvalues agree.
 TEST_P(KinsolSaddle, ReportsTheIndexOfTheSaddle) {
   const Scene scene = turned_plate();
   PathEnergy e = make_energy(scene, 2);
   VectorXd x = flat_start(e, scene);
-  const SolverSummary s = solve(e, tight_options(e, x, Backend::kKinsol, GetParam()), x);
+  const SolverSummary s = solve(e, saddle_options(e, x, GetParam()), x);
   ASSERT_EQ(s.status, Status::kSaddle) << s.message;
   Eigen::SparseMatrix<double> upper;
   e.hessian(x, upper);
   const double delta = 1e-8 * upper.diagonal().cwiseAbs().maxCoeff();
   const VectorXd eigenvalues = hessian_eigenvalues(e, x).array() + delta;
   const int negative = static_cast<int>((eigenvalues.array() < 0).count());
-  const std::size_t at = s.message.find("its LDL^T has ");
-  ASSERT_NE(at, std::string::npos) << s.message;
-  int reported = -1;
-  ASSERT_EQ(std::sscanf(s.message.c_str() + at, "its LDL^T has %d negative pivots", &reported), 1) << s.message;
   std::printf("%s\ndense: %d negative eigenvalues of H + %.3e I\n", s.message.c_str(), negative, delta);
   EXPECT_GE(negative, 1);
-  EXPECT_EQ(reported, negative);
+  EXPECT_EQ(s.negative_eigenvalues, negative);
+  EXPECT_NE(s.message.find("index " + std::to_string(negative)), std::string::npos) << s.message;
+  EXPECT_NEAR(s.lowest_eigenvalue, eigenvalues[0] - delta, 1e-6 * eigenvalues.cwiseAbs().maxCoeff());
 }
 }  // namespace
 }  // namespace shellnewton

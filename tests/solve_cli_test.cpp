@@ -166,7 +166,8 @@ const char* const report_keys[] = {
     "converged", "iterations", "energy_evaluations", "gradient_evaluations", "hessian_evaluations", "path_energy",
     "gradient_norm", "paper_criterion_met", "wall_seconds", "step_energies", "history", "per_level", "message",
     "gradient_tolerance", "initial_gradient_norm", "linear_solves", "factorizations", "timings", "start", "end",
-    "scene", "version"};
+    "scene", "version", "second_order_checked", "negative_eigenvalues", "lowest_eigenvalue", "rigid_modes",
+    "saddle_escapes"};
 
 TEST_F(SolveCliTest, ConvergesAndWritesThePathWithItsReport) {
   const int steps = 3;
@@ -188,6 +189,9 @@ TEST_F(SolveCliTest, ConvergesAndWritesThePathWithItsReport) {
   EXPECT_EQ(r["levels"], 1);
   EXPECT_EQ(r["status"], "converged");
   EXPECT_EQ(r["converged"], true);
+  EXPECT_EQ(r["second_order_checked"], true);
+  EXPECT_EQ(r["negative_eigenvalues"], 0);
+  EXPECT_EQ(r["rigid_modes"], 6 * (steps - 1));
   EXPECT_EQ(r["paper_criterion_met"], true);
   EXPECT_EQ(r["start"], plate);
   EXPECT_EQ(r["end"], plate_rolled);
@@ -404,6 +408,35 @@ TEST_F(SolveCliTest, IterationLimitExitsWithTwoAndWritesThePath) {
   for (int k = 0; k <= 4; ++k) EXPECT_NO_THROW(shellnewton::read_mesh((out / shell_name(k)).string())) << k;
 }
 
+// --max-time ends a long solve (dfp to tolerance 0 on the plate) soon after
+// it passes: status time_limit, exit status 2, the path so far written. In
+// a scene too, and --no-second-order-check leaves a stationary end point
+// unchecked (exit status 0).
+TEST_F(SolveCliTest, TimeLimitExitsWithTwoAndWritesThePath) {
+  const fs::path out = temp("out");
+  const Result result =
+      solve(plate, plate_rolled, 3, out, {"--backend", "dfp", "--gtol", "0", "--max-iter", "10000000", "--max-time", "1"});
+  EXPECT_EQ(result.status, 2) << result.err;
+  EXPECT_NE(result.err.find("time_limit"), std::string::npos) << result.err;
+  const json r = report(out);
+  EXPECT_EQ(r["status"], "time_limit");
+  EXPECT_EQ(r["converged"], false);
+  EXPECT_GT(r["timings"]["total"].get<double>(), 1.0);
+  EXPECT_LT(r["timings"]["total"].get<double>(), 10.0);
+  EXPECT_NE(r["message"].get<std::string>().find("time limit"), std::string::npos);
+  for (int k = 0; k <= 3; ++k) EXPECT_NO_THROW(shellnewton::read_mesh((out / shell_name(k)).string())) << k;
+
+  const fs::path unchecked = temp("unchecked");
+  const fs::path file = scene("unchecked.toml", "start = \"" + plate + "\"\nend = \"" + plate_rolled +
+                                                    "\"\nsteps = 2\nno-second-order-check = true\nmax-time = 600\n");
+  const Result stationary = run({file.string(), "--out", unchecked.string(), "--quiet"});
+  EXPECT_EQ(stationary.status, 0) << stationary.err;
+  const json u = report(unchecked);
+  EXPECT_EQ(u["status"], "stationary");
+  EXPECT_EQ(u["second_order_checked"], false);
+  EXPECT_EQ(u["negative_eigenvalues"], -1);
+}
+
 // Backend-specific options reach their backend, from the command line and
 // from a scene: an Ipopt iteration limit, and an unknown Ipopt option.
 TEST_F(SolveCliTest, BackendOptionsReachTheBackend) {
@@ -452,6 +485,7 @@ TEST_F(SolveCliTest, BadInputExitsWithOneLineAndWritesNothing) {
       {with({"--levels", "2"}), {"--levels 2: the multilevel cascade is not available in this build"}},
       {with({"--gtol", "nan"}), {"gtol"}},
       {with({"--max-iter", "-1"}), {"max-iter"}},
+      {with({"--max-time", "-1"}), {"--max-time -1", "seconds"}},
       {with({"--start-scale", "0"}), {"start-scale"}},
       {with({"--frobnicate"}), {"--frobnicate"}},
       {{"--start", missing_mesh, "--end", square_bent, "--out", out.string()}, {"no_such_mesh.ply"}},

@@ -203,7 +203,9 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 
 // The summary agrees with its history, and its counts with the algorithm of
 // its backend (s.backend; `variant` for kinsol). n iterations:
-// - every backend: records 0, …, n (step 0 at the start), time never goes
+// - every backend: a Hessian for the second-order check at a stationary end
+//   point (more after saddle escapes: not judged here); records 0, …, n
+//   (step 0 at the start), time never goes
 //   back, the end state is the last record, at least one gradient per record,
 //   the timings add up;
 // - newton: per iteration one solve, a gradient after the step, at least one
@@ -217,8 +219,8 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 //   step), at least one block factorisation per interior shell and Hessian,
 //   a trial energy per iteration; the record's step is the radius (> 0), no
 //   Hessian shift;
-// - kinsol: per iteration one Hessian and one Newton system (+1 Hessian: the
-//   inertia check at a stationary end point); direct factorises at least
+// - kinsol: per iteration one Hessian and one Newton system (+1 Hessian: at
+//   the last iterate, where KINSOL's setup assembles it before stopping); direct factorises at least
 //   once per system (LLᵀ, then LDLᵀ if indefinite), krylov refreshes its
 //   preconditioner now and then and iterates; steps in (0, 1], shifts >= 0;
 // - ipopt: at most two Hessians per iteration (an exact one the probe
@@ -226,7 +228,8 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 //   factorisation per iteration, at most one inertia correction each, at
 //   most IndefinitenessProbe::kMaxIterations probe CG iterations per Hessian;
 // - dfp, lbfgs: per iteration at least one gradient (at the accepted point)
-//   and two energies, the summary's gradients are the last record's, no
+//   and two energies, the summary's gradients are the last record's (and
+//   the check's Hessian, which counts as a gradient too), no
 //   Hessian, no skipped update (the strong Wolfe conditions give yᵀs > 0).
 inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int interior_shells,
                                                     KinsolLinearSolver variant = KinsolLinearSolver::kDirect) {
@@ -237,6 +240,8 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
   };
   constexpr long kAny = std::numeric_limits<long>::max();
   constexpr double kNoBound = std::numeric_limits<double>::infinity();
+  // The second-order checks at the end: one Hessian (and one or two factorisations) each.
+  const long checks = s.second_order_checked ? 1 + s.saddle_escapes : 0;
   const bool quasi_newton = s.backend == Backend::kDfp || s.backend == Backend::kLbfgs;
   // The range of the step (or radius) after the start, and whether the shift must be 0.
   double max_step = kNoBound;
@@ -244,7 +249,7 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
   switch (s.backend) {
     case Backend::kNewton:
       max_step = 1.0;
-      count("Hessians", s.hessian_evaluations, n, 2 * n);
+      count("Hessians", s.hessian_evaluations, n, 2 * n + checks);
       count("solves", s.linear_solves, n, n);
       count("factorisations", s.factorizations, std::min(n, 1L), kAny);
       count("CG iterations", s.krylov_iterations, n - std::min(n, s.factorizations), 20 * s.hessian_evaluations);
@@ -254,13 +259,13 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       unshifted = true;
       count("CG solves", s.linear_solves, n, n);
       count("CG iterations", s.krylov_iterations, n, kAny);
-      count("Hessians", s.hessian_evaluations, std::min(n, 1L), n);
+      count("Hessians", s.hessian_evaluations, std::min(n, 1L), n + checks);
       count("factorisations", s.factorizations, s.hessian_evaluations * interior_shells, kAny);
       count("energies", s.energy_evaluations, s.gradient_evaluations + n, kAny);
       break;
     case Backend::kKinsol:
       max_step = 1.0 + 1e-9;
-      count("Hessians", s.hessian_evaluations, n, n + 1);
+      count("Hessians", s.hessian_evaluations, n, n + 1 + checks);
       count("Newton systems", s.linear_solves, n, n);
       if (variant == KinsolLinearSolver::kDirect) {
         count("factorisations", s.factorizations, n, kAny);
@@ -271,18 +276,18 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       }
       break;
     case Backend::kIpopt:
-      count("Hessians", s.hessian_evaluations, std::min(n, 1L), 2 * n);
+      count("Hessians", s.hessian_evaluations, std::min(n, 1L), 2 * n + checks);
       count("factorisations", s.factorizations, n, kAny);
       count("inertia corrections", s.inertia_corrections, 0, n);
       count("probe CG iterations", s.krylov_iterations, 0,
-            detail::IndefinitenessProbe::kMaxIterations * s.hessian_evaluations);
+            detail::IndefinitenessProbe::kMaxIterations * (s.hessian_evaluations - checks));
       break;
     case Backend::kDfp:
     case Backend::kLbfgs:
-      count("Hessians", s.hessian_evaluations, 0, 0);
+      count("Hessians", s.hessian_evaluations, checks, checks);
       count("skipped updates", s.skipped_updates, 0, 0);
-      if (!s.history.empty()) count("gradients", s.gradient_evaluations, s.history.back().gradient_evaluations,
-                                    s.history.back().gradient_evaluations);
+      if (!s.history.empty()) count("gradients", s.gradient_evaluations, s.history.back().gradient_evaluations + checks,
+                                    s.history.back().gradient_evaluations + checks);
       break;
   }
   count("records", static_cast<long>(s.history.size()), n + 1, n + 1);
@@ -336,7 +341,7 @@ struct BackendCase {
   KinsolLinearSolver variant = KinsolLinearSolver::kDirect;
   // A word in the message of a converged solve, and of one stopped by the
   // iteration limit (empty: none asked for).
-  std::string converged_word, limit_word;
+  std::string converged_word = "a verified minimum", limit_word;
   // E never increases (kinsol iterates on ∇E = 0 and Ipopt's filter line
   // search accepts increases: neither is a descent method).
   bool monotone = true;
@@ -349,9 +354,6 @@ struct BackendCase {
   // The small scene whose agreement test is too slow for the unit tests
   // (it is in a test labelled slow).
   std::string slow_scene;
-  // At a point within the tolerance it checks the Hessian's inertia: an
-  // indefinite one is reported a saddle, after one Hessian (kinsol).
-  bool inertia_check = false;
   // The rigid-motion test solves the plate with this many steps to the
   // tight tolerance, twice (0: not tested; dfp and lbfgs need thousands of
   // iterations, kinsol passes, 2e-16 in E with K = 4, but doubles the
@@ -381,10 +383,8 @@ inline std::vector<BackendCase> backend_cases() {
     k.label = "kinsol_" + to_string(variant);
     k.backend = Backend::kKinsol;
     k.variant = variant;
-    k.converged_word = "a minimum";
     k.limit_word = "KIN_MAXITER_REACHED";
     k.monotone = false;
-    k.inertia_check = true;
     k.rigid_motion_steps = 0;
     cases.push_back(k);
   }

@@ -35,14 +35,18 @@ Backend backend_from_string(const std::string& name);
 /// minimiser when `kConverged`); a solve that fails before its first step
 /// throws instead and leaves them unchanged.
 enum class Status {
-  kConverged,         ///< ‖∇E‖ <= the gradient tolerance
+  kConverged,         ///< ‖∇E‖ <= the gradient tolerance at a verified minimum (second-order check)
   kMaxIterations,     ///< the iteration limit was reached first
   kLineSearchFailed,  ///< no step decreased E (e.g. at the round-off floor of ‖∇E‖)
   kSaddle,            ///< a stationary point that is not a minimum
   kInterrupted,       ///< the progress callback (or SIGINT in the CLI) asked to stop
   kError,             ///< the backend failed (its message says how)
+  kStalled,           ///< neither E (beyond its round-off) nor ‖∇E‖ decreased for SolverOptions::stall_iterations
+  kTimeLimit,         ///< SolverOptions::max_time ran out
+  kStationary,        ///< ‖∇E‖ <= the tolerance, not checked for a minimum (SolverOptions::second_order_check off)
 };
-/// "converged", "max_iterations", "line_search_failed", "saddle", "interrupted", "error".
+/// "converged", "max_iterations", "line_search_failed", "saddle", "interrupted", "error", "stalled",
+/// "time_limit", "stationary".
 std::string to_string(Status status);
 
 /// One iteration as reported by every backend.
@@ -55,6 +59,9 @@ struct IterationRecord {
   double regularization = 0.0;  ///< shift added to the Hessian (newton: τ; ipopt: β or its inertia correction; kinsol: the Levenberg σ), else 0
   long energy_evaluations = 0;    ///< cumulative, as in the summary, after the iteration
   long gradient_evaluations = 0;  ///< cumulative, as in the summary, after the iteration
+  /// A step from a saddle along negative curvature (step_length: its length
+  /// in the 2-norm), after which the backend starts again.
+  bool saddle_escape = false;
 };
 
 struct SolverOptions {
@@ -84,6 +91,20 @@ struct SolverOptions {
   /// solve and reaches the caller of solve(), with every backend.
   std::function<bool(const IterationRecord&)> progress;
 
+  // Every backend (src/solvers/second_order_check.h, saddle_escape.h, monitor.h).
+  /// At a stationary end point (‖∇E‖ <= tolerance) verify from the exact
+  /// Hessian's inertia that it is a minimum (else kSaddle); false skips it
+  /// (huge problems) and such an end point is kStationary.
+  bool second_order_check = true;
+  /// At a saddle: at most this many steps along negative curvature, each
+  /// followed by the backend again (0: report the saddle).
+  int max_saddle_escapes = 3;
+  /// Stop (kTimeLimit) after an iteration that ends past this many seconds; 0: no limit.
+  double max_time = 0.0;
+  /// Stop (kStalled) when E has not decreased beyond its round-off and ‖∇E‖
+  /// not below half its smallest value for this many iterations; 0: never.
+  int stall_iterations = 100;
+
   /// Empty when valid, else the first invalid option in one line.
   std::string validate() const;
 };
@@ -94,6 +115,7 @@ struct Timings {
   double factorization = 0.0;  ///< linear algebra: factorisations and solves
   double line_search = 0.0;    ///< energy evaluations of the line search
   double total = 0.0;
+  double second_order_check = 0.0;  ///< the end-point checks (their Hessians and factorisations, also counted above)
 };
 
 struct SolverSummary {
@@ -116,6 +138,12 @@ struct SolverSummary {
   bool paper_criterion_met = false;  ///< ‖∇E‖² < 1e-8·K·n at the end
   Timings timings;
   std::vector<IterationRecord> history;
+  // The second-order check of the end point (second_order_check.h).
+  bool second_order_checked = false;  ///< the end point's inertia was checked
+  int negative_eigenvalues = -1;      ///< its index over the free unknowns less the rigid modes (0: a minimum; -1: unknown)
+  double lowest_eigenvalue = std::numeric_limits<double>::quiet_NaN();  ///< at a saddle: the most negative eigenvalue (Lanczos)
+  int rigid_modes = 0;                ///< rigid modes the fixed vertices leave, over all interior shells
+  int saddle_escapes = 0;             ///< steps taken along negative curvature
 
   bool converged() const { return status == Status::kConverged; }
 };

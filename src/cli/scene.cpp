@@ -147,6 +147,9 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
       {"memory", &s.memory, "dfp, lbfgs: correction pairs kept (0: the backend's default)"},
       {"wolfe-c1", &s.wolfe_c1, "dfp, lbfgs: sufficient-decrease constant of the strong Wolfe line search"},
       {"wolfe-c2", &s.wolfe_c2, "dfp, lbfgs: curvature constant of the strong Wolfe line search (c1 < c2 < 1)"},
+      {"max-time", &s.max_time, "stop after the iteration that passes this many seconds (0: no limit); exit status 2"},
+      {"no-second-order-check", &s.no_second_order_check,
+       "skip the check that the end point is a minimum (huge problems): the status is then stationary, not converged"},
   };
 }
 

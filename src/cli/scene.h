@@ -34,6 +34,8 @@ struct SolveSettings {
   std::vector<std::string> ipopt_options;  ///< "name=value", repeatable
   int memory = 0;
   double wolfe_c1 = SolverOptions{}.wolfe_c1, wolfe_c2 = SolverOptions{}.wolfe_c2;
+  double max_time = SolverOptions{}.max_time;
+  bool no_second_order_check = false;
 
   std::set<std::string> from_scene;  ///< the keys whose value the scene set
 };

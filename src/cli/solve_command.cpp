@@ -143,6 +143,10 @@ SolverOptions checked_options(SolveSettings& settings) {
   options.wolfe_c2 = settings.wolfe_c2;
   require(settings.wolfe_c1 > 0 && settings.wolfe_c1 < settings.wolfe_c2, "wolfe-c1", "need 0 < wolfe-c1 < wolfe-c2");
   require(settings.wolfe_c2 < 1, "wolfe-c2", "need wolfe-c1 < wolfe-c2 < 1");
+  require(std::isfinite(settings.max_time) && settings.max_time >= 0, "max-time",
+          "must be a finite number of seconds >= 0 (0: no limit)");
+  options.max_time = settings.max_time;
+  options.second_order_check = !settings.no_second_order_check;
   if (const std::string why = options.validate(); !why.empty()) throw InputError(why);
   return options;
 }
@@ -262,10 +266,12 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
   run.start_scale = settings.start_scale;
   run.end_scale = settings.end_scale;
   run.wall_seconds = seconds_since(started);
-  if (summary.status == Status::kInterrupted && !quiet) std::cerr << "interrupted: writing the path so far\n";
+  if ((summary.status == Status::kInterrupted || summary.status == Status::kTimeLimit) && !quiet)
+    std::cerr << to_string(summary.status) << ": writing the path so far\n";
   write_solve_output(settings.out, energy, summary, x, run);
   if (!quiet) print_summary(settings, energy, summary, run.wall_seconds);
-  return summary.converged() ? 0 : exit_solver_stopped;
+  // A stationary end point that was not checked met the tolerance, as asked.
+  return summary.converged() || summary.status == Status::kStationary ? 0 : exit_solver_stopped;
 }
 
 template <class T>
@@ -295,7 +301,8 @@ Command add_solve_command(CLI::App& parent, int& exit_status) {
     if (!app->get_option_no_throw("--" + setting.name))  // the material options are there already
       std::visit([&](auto* value) { add_setting(*app, setting, value); }, setting.value);
   app->footer(
-      "Writes OUT/shell_000.ply ... OUT/shell_K.ply and OUT/report.json. Exit status: 0 converged, 1 bad input, "
+      "Writes OUT/shell_000.ply ... OUT/shell_K.ply and OUT/report.json. Exit status: 0 converged (or stationary "
+      "with --no-second-order-check), 1 bad input, "
       "2 stopped without meeting the tolerance (the path so far is written), 3 internal error.");
   return {app, [settings, app, &exit_status] { exit_status = run_solve(*settings, *app); }};
 }

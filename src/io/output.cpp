@@ -72,7 +72,8 @@ Json report_json(const PathEnergy& energy, const SolverSummary& summary, const s
                        {"regularization", record.regularization},
                        {"energy_evaluations", record.energy_evaluations},
                        {"gradient_evaluations", record.gradient_evaluations},
-                       {"seconds", record.seconds}});
+                       {"seconds", record.seconds},
+                       {"saddle_escape", record.saddle_escape}});
 
   Json report;
   report["version"] = SHELLNEWTON_VERSION;
@@ -110,11 +111,17 @@ Json report_json(const PathEnergy& energy, const SolverSummary& summary, const s
   report["gradient_tolerance"] = summary.gradient_tolerance;
   report["paper_gradient_tolerance"] = paper_gradient_tolerance(energy);
   report["paper_criterion_met"] = summary.paper_criterion_met;
+  report["second_order_checked"] = summary.second_order_checked;
+  report["negative_eigenvalues"] = summary.negative_eigenvalues;
+  report["lowest_eigenvalue"] = std::isnan(summary.lowest_eigenvalue) ? Json() : Json(summary.lowest_eigenvalue);
+  report["rigid_modes"] = summary.rigid_modes;
+  report["saddle_escapes"] = summary.saddle_escapes;
   report["wall_seconds"] = std::isnan(run.wall_seconds) ? summary.timings.total : run.wall_seconds;
   report["timings"] = {{"assembly", summary.timings.assembly},
                        {"factorization", summary.timings.factorization},
                        {"line_search", summary.timings.line_search},
-                       {"total", summary.timings.total}};
+                       {"total", summary.timings.total},
+                       {"second_order_check", summary.timings.second_order_check}};
   report["step_energies"] = totals;
   report["step_membrane"] = membrane;
   report["step_bending"] = bending;

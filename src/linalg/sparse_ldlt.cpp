@@ -15,6 +15,7 @@ constexpr int kUseCommWorld = -987654;          // the sequential library's dumm
 constexpr int kSingular = -10;                  // INFOG(1): numerically singular (a zero pivot)
 constexpr int kWorkspaceTooSmall[] = {-8, -9};  // INFOG(1): raise ICNTL(14) and retry
 constexpr int kMaxWorkspaceRetries = 5;         // ICNTL(14) doubles each time
+constexpr Eigen::Index kSmallForPord = 1000;     // below: AMD instead of PORD (see analyze)
 
 // MUMPS' arrays are Fortran's, 1-based: ICNTL(i) is icntl[i − 1].
 int& icntl(DMUMPS_STRUC_C& id, int i) { return id.icntl[i - 1]; }
@@ -33,7 +34,8 @@ struct SparseLdlt::Impl {
   Eigen::Index stored = 0;  // entries of the upper triangle
   bool factorized = false;
 
-  explicit Impl(LdltOrdering ordering) {
+  LdltOrdering ordering;
+  explicit Impl(LdltOrdering chosen) : ordering(chosen) {
     id.job = -1;  // initialise
     id.par = kHostWorks;
     id.sym = kSymmetricIndefinite;
@@ -42,7 +44,7 @@ struct SparseLdlt::Impl {
     if (infog(id, 1) < 0) throw InternalError("MUMPS initialisation failed: " + status());
     icntl(id, 1) = icntl(id, 2) = icntl(id, 3) = -1;  // no output
     icntl(id, 4) = 0;
-    icntl(id, 7) = static_cast<int>(ordering);
+    icntl(id, 7) = static_cast<int>(chosen);
   }
   ~Impl() {
     id.job = -2;  // free
@@ -85,6 +87,11 @@ void SparseLdlt::analyze(const Eigen::SparseMatrix<double>& upper) {
   m.id.jcn = m.columns.data();
   m.id.a = m.values.data();
   m.factorized = false;
+  // PORD ends the process (exit, from inside MUMPS) on some small dense
+  // patterns: "no valid number of stages in multisector" on a 21-unknown
+  // path Hessian. Where the matrix is that small AMD orders it instead.
+  if (m.ordering == LdltOrdering::kPord)
+    icntl(m.id, 7) = static_cast<int>(n < kSmallForPord ? LdltOrdering::kAmd : LdltOrdering::kPord);
   m.run(1);
   if (infog(m.id, 1) < 0) throw InternalError("MUMPS analysis failed: " + m.status());
 }

@@ -14,7 +14,8 @@ namespace shellnewton::detail {
 /// MUMPS' fill-reducing orderings (ICNTL(7)) in Debian's sequential build
 /// (no METIS). PORD is the default by measurement on the finger Hessian
 /// (bench_ldlt, 1 thread): 46 GFlop and 2.1 CPU s a factorisation; AMF 62
-/// and 2.6, SCOTCH 68 and 2.9, AMD and QAMD 86 GFlop.
+/// and 2.6, SCOTCH 68 and 2.9, AMD and QAMD 86 GFlop. Below 1000 unknowns
+/// kPord orders by AMD (PORD can end the process on small dense patterns).
 enum class LdltOrdering { kAmd = 0, kAmf = 2, kScotch = 3, kPord = 4, kQamd = 6, kAutomatic = 7 };
 
 class SparseLdlt {

@@ -12,6 +12,9 @@ IndefinitenessProbe::IndefinitenessProbe(const Eigen::SparseMatrix<double>& uppe
       preconditioner_(PreconditionerKind::kTimeCoupled, upper_pattern, shells, rigid_modes),
       threads_(threads) {}
 
+IndefinitenessProbe::IndefinitenessProbe(const PathEnergy& path, int threads)
+    : product_(path.hessian_pattern()), preconditioner_(PreconditionerKind::kTimeCoupled, path), threads_(threads) {}
+
 bool IndefinitenessProbe::indefinite(SolveMonitor& monitor, const Eigen::SparseMatrix<double>& upper,
                                      const Eigen::VectorXd& x, const Eigen::VectorXd& gradient) {
   long block_factorizations = 0;

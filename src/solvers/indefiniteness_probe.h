@@ -23,8 +23,11 @@ class IndefinitenessProbe {
 
   /// `upper_pattern`: the path Hessian's; `rigid_modes`: the shells are free
   /// (no fixed vertices) and CG runs in the complement of their rigid
-  /// motions. Shells partly pinned by their fixed vertices are not handled.
+  /// motions.
   IndefinitenessProbe(const Eigen::SparseMatrix<double>& upper_pattern, int shells, bool rigid_modes, int threads);
+  /// For `path` (which must outlive the probe): CG runs in the complement of
+  /// the rigid modes its fixed vertices leave (rigid_modes.h), however many.
+  IndefinitenessProbe(const PathEnergy& path, int threads);
 
   /// Whether `upper` (the Hessian at x, in the pattern, with gradient ∇E) is
   /// shown to be indefinite. The CG iterations are added to the monitor's

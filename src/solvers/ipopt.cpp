@@ -37,8 +37,8 @@
 // and 0, for probes of 0.10–0.23 s each (7 shell block factorisations and the
 // CG iterations; a MUMPS factorisation of the path Hessian takes 1.4–2 s).
 // With the diagonal as preconditioner CG found none of the three. The probe
-// runs when every shell is pinned by its fixed vertices or none is (the two
-// cases its preconditioner handles), and not with shellnewton_hessian=exact.
+// runs in the complement of the shells' rigid modes (rigid_modes.h), and
+// not with shellnewton_hessian=exact.
 // An exact step that Ipopt must still correct costs more than in newton
 // (δ = 0, at least one δ > 0, and a short step), so
 // first_hessian_perturbation is set relative to the Hessian's scale,
@@ -51,7 +51,8 @@
 // interior shell that keeps its fixed vertices in place. Those motions form
 // the null space of {(t, ω) : t + ω × p = 0 for every fixed vertex p}: 6
 // dimensions without fixed vertices, 3 with one, 1 when all are collinear,
-// 0 for three or more non-collinear ones (rank decided by an SVD). For each
+// 0 for three or more non-collinear ones (rigid_modes.h, the rule every
+// backend uses). For each
 // remaining generator v = (t + ω × (x_i⁰ − c))_i of shell k, with x⁰ the
 // start and c the centroid of its free vertices, the linear equality
 //     Σ_i v_i · (x_i − x_i⁰) = 0
@@ -115,8 +116,6 @@
 #include <coin/IpOrigIpoptNLP.hpp>
 #include <coin/IpTNLP.hpp>
 #include <coin/IpTNLPAdapter.hpp>
-#include <Eigen/Geometry>
-#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <cstdarg>
@@ -131,6 +130,7 @@
 
 #include "solvers/indefiniteness_probe.h"
 #include "solvers/monitor.h"
+#include "solvers/rigid_modes.h"
 
 namespace shellnewton::detail {
 namespace {
@@ -147,49 +147,19 @@ struct Gauge {
   std::vector<double> value;
 };
 
-Eigen::Matrix3d cross_matrix(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d m;
-  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return m;
-}
-
-// Basis (columns) of the rigid motions (t, ω / length) of a shell that leave
-// the points `fixed` (relative to the centroid) in place.
-Eigen::MatrixXd unpinned_rigid_motions(const std::vector<Eigen::Vector3d>& fixed, double length) {
-  if (fixed.empty()) return Eigen::MatrixXd::Identity(6, 6);
-  Eigen::MatrixXd pin(3 * fixed.size(), 6);
-  for (std::size_t j = 0; j < fixed.size(); ++j)
-    pin.middleRows<3>(3 * j) << Eigen::Matrix3d::Identity(), -cross_matrix(fixed[j] / length);
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(pin, Eigen::ComputeFullV);
-  svd.setThreshold(1e-8);  // relative: near-collinear fixed vertices still pin
-  return svd.matrixV().rightCols(6 - svd.rank());
-}
-
+// One row per rigid mode of each interior shell (rigid_modes.h): the mode's
+// generator over the shell's free unknowns at the start.
 Gauge rigid_gauge(const PathEnergy& path, const Eigen::VectorXd& start) {
   Gauge gauge;
-  const int free = path.num_free_vertices();
-  const std::vector<Vertices> shells = path.shells(start);
-  for (int k = 1; k < path.steps(); ++k) {
-    const auto vertex = [&](int j) { return Eigen::Vector3d(start.segment<3>(3 * (free * (k - 1) + j))); };
-    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    for (int j = 0; j < free; ++j) centroid += vertex(j) / free;
-    double length = 0.0;  // rms distance to the centroid: makes ω dimensionless
-    for (int j = 0; j < free; ++j) length += (vertex(j) - centroid).squaredNorm() / free;
-    length = std::sqrt(length) > 0 ? std::sqrt(length) : 1.0;
-    std::vector<Eigen::Vector3d> fixed;
-    for (int v : path.fixed_vertices()) fixed.push_back(shells[k].row(v).transpose() - centroid);
-    const Eigen::MatrixXd motions = unpinned_rigid_motions(fixed, length);
-    for (Eigen::Index m = 0; m < motions.cols(); ++m, ++gauge.rows)
-      for (int j = 0; j < free; ++j) {
-        const Eigen::Vector3d generator =
-            motions.col(m).head<3>() + motions.col(m).tail<3>().cross((vertex(j) - centroid) / length);
-        for (int c = 0; c < 3; ++c) {
-          gauge.row.push_back(gauge.rows);
-          gauge.column.push_back(3 * (free * (k - 1) + j) + c);
-          gauge.value.push_back(generator[c]);
-        }
+  const Eigen::Index block = 3 * static_cast<Eigen::Index>(path.num_free_vertices());
+  const std::vector<Eigen::MatrixXd> bases = rigid_mode_bases(path, start);
+  for (std::size_t shell = 0; shell < bases.size(); ++shell)
+    for (Eigen::Index m = 0; m < bases[shell].cols(); ++m, ++gauge.rows)
+      for (Eigen::Index i = 0; i < block; ++i) {
+        gauge.row.push_back(gauge.rows);
+        gauge.column.push_back(static_cast<Index>(block * static_cast<Eigen::Index>(shell) + i));
+        gauge.value.push_back(bases[shell](i, m));
       }
-  }
   return gauge;
 }
 
@@ -248,11 +218,8 @@ class PathProblem : public Ipopt::TNLP {
   PathProblem(SolveMonitor& monitor, const Eigen::VectorXd& start, Gauge gauge, bool projected_first)
       : monitor_(monitor), start_(start), gauge_(std::move(gauge)), iterate_(start),
         projected_first_(projected_first), exact_(!projected_first) {
-    // The probe's preconditioner knows shells that are pinned or free, not partly pinned ones.
     const PathEnergy& path = monitor.path();
-    const bool free = path.fixed_vertices().empty();
-    if (projected_first && path.steps() > 1 && gauge_.rows == (free ? 6 * (path.steps() - 1) : 0))
-      probe_.emplace(path.hessian_pattern(), path.steps() - 1, free, path.threads());
+    if (projected_first && path.steps() > 1) probe_.emplace(path, path.threads());
   }
 
   // The last iterate recorded (the start until the first record) and why the callback stopped Ipopt.
@@ -575,14 +542,20 @@ void set_option(Ipopt::IpoptApplication& app, const std::string& name, const std
   if (!valid) throw InputError("invalid value '" + value + "' for Ipopt option '" + name + "' (expected " + expected + ")");
 }
 
-void set_options(Ipopt::IpoptApplication& app, const SolverOptions& options) {
+// Unknowns below which MUMPS orders by AMD: PORD ends the process on some
+// small dense patterns ("no valid number of stages in multisector", a
+// 21-unknown path), as in SparseLdlt.
+constexpr Eigen::Index kSmallForPord = 1000;
+
+// `unknowns`: of the problem (0: not known, when only the options are validated).
+void set_options(Ipopt::IpoptApplication& app, const SolverOptions& options, Eigen::Index unknowns = 0) {
   if (!app.Options()->SetStringValue("linear_solver", "mumps"))
     throw InputError("this Ipopt build has no MUMPS (linear_solver mumps rejected)");
   const std::pair<const char*, std::string> ours[] = {
       {"hessian_approximation", "exact"},
       {"jac_c_constant", "yes"},       // the gauge is linear
       {"constr_mult_init_max", "0"},  // λ = 0 at the start, as at the solution: no least-squares solve
-      {"mumps_pivot_order", "4"},     // PORD: the fewest flops (see the top)
+      {"mumps_pivot_order", unknowns > 0 && unknowns < kSmallForPord ? "0" : "4"},  // PORD: the fewest flops (top)
       {"min_refinement_steps", "0"},  // refine only when the residual asks for it (see the top)
       // Stopping is ours (the callback): Ipopt's own tests are out of reach.
       {"tol", "1e-30"},
@@ -667,7 +640,7 @@ void minimize_ipopt(SolveMonitor& monitor, const SolverOptions& options, Eigen::
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = silent_application();
   Ipopt::SmartPtr<LogJournal> log = new LogJournal(monitor);
   app->Jnlst()->AddJournal(Ipopt::GetRawPtr(log));
-  set_options(*app, options);
+  set_options(*app, options, x.size());
   if (app->Initialize("") != Ipopt::Solve_Succeeded)  // "": no ipopt.opt from the working directory
     throw InputError("Ipopt rejected its options: " + log->last_error());
 

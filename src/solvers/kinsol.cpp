@@ -36,9 +36,9 @@
 //   more than kRefreshAfter Krylov iterations: near the solution the Hessian
 //   changes little and one factorisation serves several iterations.
 //
-// Rigid motions. With fewer than three fixed vertices E is invariant under a
-// rigid motion of every interior shell, and the Jacobian is singular at the
-// solution. Both variants use J = H + σI with the Levenberg shift
+// Rigid motions. Unless the fixed vertices pin every shell (rigid_modes.h:
+// three non-collinear ones), E is invariant under some rigid motions of the
+// interior shells, and the Jacobian is singular at the solution. Both variants use J = H + σI with the Levenberg shift
 // σ = c ‖∇E‖ / r (r: RMS radius of the start shell). The translations are
 // exact null vectors of H, the rotations' Rayleigh quotients are at most
 // about ‖∇E‖ / r in magnitude (H (ω×x) = ω×∇E), so σ lifts them off zero;
@@ -47,8 +47,7 @@
 // (iterations plate K=3 direct/krylov, double square K=3 direct/krylov,
 // sphere K=2 direct/krylov): c = 2: 24/34/92/>100/4/5; 1: 23/24/73/89/4/5;
 // 0.1: 18/27/57/65/3/5; 0.01: near-singular systems (1031 residual
-// evaluations on the plate); 0: 37/49/56/56/3/5. With three or more fixed
-// vertices there are no rigid modes and σ = 0.
+// evaluations on the plate); 0: 37/49/56/56/3/5. With no rigid modes σ = 0.
 //
 // Stopping. KINSOL's own tests are disabled (fnormtol is the smallest
 // positive double, scsteptol machine epsilon): our criterion ‖∇E‖₂ <=
@@ -66,12 +65,9 @@
 //
 // Minimum or saddle. KINSOL's iterates need not decrease E (the message
 // reports how often E rose, and for direct in how many Newton systems J was
-// indefinite), and a root of ∇E may be a saddle. At a point meeting the
-// tolerance, CHOLMOD factorises H + δI, δ = σ + 1e-8 max|diag H| (σ covers
-// the rigid near-null modes): one LLᵀ, the cheapest test where the answer is
-// the usual "minimum". If that is not positive definite the status is
-// saddle, and one LDLᵀ of H + δI gives its index, the number of negative
-// eigenvalues (a ladder of Cholesky shifts would only bracket the smallest).
+// indefinite), and a root of ∇E may be a saddle: the shared second-order
+// check at the end of every solve (second_order_check.h) tells, and the
+// shared driver leaves a saddle and runs KINSOL again (saddle_escape.h).
 
 #include <kinsol/kinsol.h>
 #include <kinsol/kinsol_ls.h>
@@ -93,6 +89,7 @@
 #include "linalg/sparse_cholesky.h"
 #include "linalg/sparse_ldlt.h"
 #include "solvers/monitor.h"
+#include "solvers/rigid_modes.h"
 
 namespace shellnewton::detail {
 namespace {
@@ -148,7 +145,7 @@ class KinsolMinimizer {
   KinsolMinimizer(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x)
       : monitor_(monitor), options_(options), x_(x), krylov_(options.kinsol_linear_solver == KinsolLinearSolver::kKrylov) {
     const PathEnergy& path = monitor.path();
-    if (path.fixed_vertices().size() < 3) rigid_radius_ = rms_radius(path.shells(x).front());
+    if (has_rigid_modes(path, x)) rigid_radius_ = rms_radius(path.shells(x).front());
   }
 
   void run();
@@ -196,7 +193,6 @@ class KinsolMinimizer {
   void finish_stationary();
   std::string descent_report() const;
   std::string jacobian_report() const;
-  std::string saddle_index(double delta);
 
   SolveMonitor& monitor_;
   const SolverOptions& options_;
@@ -221,7 +217,6 @@ class KinsolMinimizer {
   // The linearisation at the current iterate.
   Eigen::SparseMatrix<double> hessian_;
   double shift_ = 0.0;  // σ
-  int hessian_iteration_ = -1;
 
   SparseCholesky preconditioner_;
   bool preconditioner_analysed_ = false, preconditioner_ready_ = false;
@@ -259,7 +254,6 @@ bool KinsolMinimizer::start_iteration(const Eigen::VectorXd& u) {
   Eigen::VectorXd grad;
   const double energy = monitor_.hessian(u, hessian_, grad);
   if (setups_++ > 0) accept(u, energy, grad);
-  hessian_iteration_ = iteration_;
   if (stop_ != Stop::kNone) return false;
   shift_ = rigid_shift(grad.norm());
   return true;
@@ -572,49 +566,13 @@ std::string KinsolMinimizer::jacobian_report() const {
          std::to_string(most_negative_pivots_) + " negative eigenvalues)";
 }
 
-// The iterate meets the tolerance: a minimum, or a saddle if the Hessian
-// (beyond its rigid near-null modes) is not positive semidefinite.
+// The iterate meets the tolerance: stationary. Whether it is a minimum or a
+// saddle, the shared second-order check decides (second_order_check.h).
 void KinsolMinimizer::finish_stationary() {
-  const std::string stationary =
-      "gradient norm " + format(gradient_norm_) + " <= tolerance " + format(monitor_.tolerance());
-  if (x_.size() == 0) return monitor_.finish(Status::kConverged, stationary, energy_, gradient_norm_);
-  if (hessian_iteration_ != iteration_) {
-    Eigen::VectorXd grad;
-    monitor_.hessian(x_, hessian_, grad);
-  }
-  const double delta = rigid_shift(gradient_norm_) + negligible_shift(hessian_);
-  const bool minimum = monitor_.linear_algebra([&] {
-    SparseCholesky cholesky;
-    cholesky.analyze(hessian_);
-    monitor_.count_factorization();
-    return cholesky.factorize(hessian_, delta);
-  });
-  const std::string shifted = "H + " + format(delta) + " I";
-  if (minimum)
-    return monitor_.finish(Status::kConverged,
-                           stationary + "; a minimum: " + shifted + " is positive definite" + descent_report() +
-                               jacobian_report(),
-                           energy_, gradient_norm_);
-  monitor_.finish(Status::kSaddle,
-                  stationary + " but not a minimum: " + shifted + " is not positive definite; " +
-                      saddle_index(delta) + descent_report() + jacobian_report(),
+  monitor_.finish(Status::kConverged,
+                  "gradient norm " + format(gradient_norm_) + " <= tolerance " + format(monitor_.tolerance()) +
+                      descent_report() + jacobian_report(),
                   energy_, gradient_norm_);
-}
-
-// The number of negative eigenvalues of H + δI (the saddle's index) by one
-// LDLᵀ, where a ladder of Cholesky shifts would only bracket the smallest.
-std::string KinsolMinimizer::saddle_index(double delta) {
-  try {
-    return monitor_.linear_algebra([&] {
-      if (!ldlt_analysed_) ldlt_.analyze(hessian_);
-      ldlt_analysed_ = true;
-      monitor_.count_factorization();
-      if (!ldlt_.factorize(hessian_, delta)) return std::string("it is singular (a zero pivot in its LDL^T)");
-      return "its LDL^T has " + std::to_string(ldlt_.negative_pivots()) + " negative pivots (eigenvalues)";
-    });
-  } catch (const std::exception& e) {
-    return std::string("its inertia is unknown: ") + e.what();
-  }
 }
 
 }  // namespace

@@ -99,6 +99,8 @@ double SolveMonitor::projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMa
 
 bool SolveMonitor::record(int iteration, double path_energy, double gradient_norm, double step_length,
                           double regularization) {
+  if (restarted_ && iteration == 0) return stop_message_.empty();  // the escape's record is this start
+  iteration += iteration_offset_;
   summary_.iterations = iteration;
   if (iteration == 0) summary_.initial_gradient_norm = gradient_norm;
   summary_.path_energy = path_energy;
@@ -112,12 +114,55 @@ bool SolveMonitor::record(int iteration, double path_energy, double gradient_nor
                                summary_.energy_evaluations,
                                summary_.gradient_evaluations};
   summary_.history.push_back(record);
-  return !options_.progress || options_.progress(record);
+  if (options_.progress && !options_.progress(record)) return false;
+  return !should_stop(record);
+}
+
+bool SolveMonitor::record_saddle_escape(double path_energy, double gradient_norm, double step_length) {
+  restarted_ = false;
+  const bool go_on = record(summary_.iterations + 1 - iteration_offset_, path_energy, gradient_norm, step_length);
+  summary_.history.back().saddle_escape = true;
+  iteration_offset_ = summary_.iterations;
+  restarted_ = true;
+  return go_on;
+}
+
+// An energy decrease within this fraction of |E| is round-off (E sums many
+// terms of either size; 1e-13 is a few hundred ulps).
+constexpr double kEnergyRoundOff = 1e-13;
+
+bool SolveMonitor::should_stop(const IterationRecord& record) {
+  if (!stop_message_.empty()) return true;
+  if (options_.max_time > 0 && record.seconds > options_.max_time) {
+    stop_status_ = Status::kTimeLimit;
+    stop_message_ = "stopped at the time limit of " + format(options_.max_time) + " s after iteration " +
+                    std::to_string(record.iteration) + " with gradient norm " + format(record.gradient_norm);
+    return true;
+  }
+  const bool first = record.iteration == 0 || summary_.history.size() == 1;
+  if (first || record.path_energy < best_energy_ - kEnergyRoundOff * std::abs(best_energy_) ||
+      record.gradient_norm < 0.5 * best_gradient_norm_) {
+    progress_iteration_ = record.iteration;
+    best_energy_ = first ? record.path_energy : std::min(best_energy_, record.path_energy);
+    best_gradient_norm_ = first ? record.gradient_norm : std::min(best_gradient_norm_, record.gradient_norm);
+    return false;
+  }
+  best_energy_ = std::min(best_energy_, record.path_energy);
+  if (options_.stall_iterations == 0 || record.iteration - progress_iteration_ < options_.stall_iterations)
+    return false;
+  stop_status_ = Status::kStalled;
+  stop_message_ = "stalled: in the " + std::to_string(options_.stall_iterations) + " iterations up to " +
+                  std::to_string(record.iteration) + " E decreased by no more than its round-off (" +
+                  format(kEnergyRoundOff) + " |E|) and the gradient norm " + format(record.gradient_norm) +
+                  " stayed above half its smallest value " + format(best_gradient_norm_) + " (tolerance " +
+                  format(tolerance()) + ")";
+  return true;
 }
 
 void SolveMonitor::finish(Status status, std::string message, double path_energy, double gradient_norm) {
-  summary_.status = status;
-  summary_.message = std::move(message);
+  const bool own_stop = status == Status::kInterrupted && !stop_message_.empty();
+  summary_.status = own_stop ? stop_status_ : status;
+  summary_.message = own_stop ? stop_message_ : std::move(message);
   summary_.path_energy = path_energy;
   summary_.gradient_norm = gradient_norm;
   const double paper = paper_gradient_tolerance(energy_);

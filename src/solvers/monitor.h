@@ -41,12 +41,21 @@ class SolveMonitor {
   const SolverOptions& options() const { return options_; }
 
   /// Records an iteration (0: the start) and calls the progress callback.
-  /// Returns false when the callback asks to stop.
+  /// Returns false when the callback asks to stop, and when the time limit
+  /// or the stall rule (SolverOptions::max_time, stall_iterations) does:
+  /// the backend then finishes as interrupted, and finish() puts the status
+  /// and message of the cause in its place. After a saddle escape the
+  /// backend's iterations follow on the escape's, whose record stands for the
+  /// backend's start (iteration 0 is not recorded again).
   bool record(int iteration, double path_energy, double gradient_norm, double step_length,
               double regularization = 0.0);
+  /// Records a step along negative curvature from a saddle (its length
+  /// `step_length`); the backend's next run continues the numbering.
+  bool record_saddle_escape(double path_energy, double gradient_norm, double step_length);
 
   /// Fills the summary's end state.
   void finish(Status status, std::string message, double path_energy, double gradient_norm);
+  double seconds() const { return seconds_since(start_); }
 
  private:
   using Clock = std::chrono::steady_clock;
@@ -57,6 +66,15 @@ class SolveMonitor {
   const SolverOptions& options_;
   SolverSummary& summary_;
   Clock::time_point start_ = Clock::now();
+  // Set by record() to stop the solve for a reason of the monitor's own.
+  Status stop_status_ = Status::kInterrupted;
+  std::string stop_message_;
+  int iteration_offset_ = 0;     // iterations before the backend's current run
+  bool restarted_ = false;       // the backend runs again after a saddle escape
+  // The stall rule: the last iteration with progress, E and ‖∇E‖ then.
+  int progress_iteration_ = 0;
+  double best_energy_ = 0.0, best_gradient_norm_ = 0.0;
+  bool should_stop(const IterationRecord& record);
 };
 
 /// RMS distance of a shell's vertices from their centroid: the length that

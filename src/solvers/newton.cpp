@@ -14,7 +14,8 @@
 // converges quadratically, and the limit is the exact minimiser (the
 // projection only changes the path to it).
 //
-// Exact phase with fixed vertices. There is no rigid near-null space, so an
+// Exact phase with the shells pinned (fixed vertices that leave no rigid
+// mode, rigid_modes.h). There is no rigid near-null space, so an
 // exact Hessian that Cholesky rejects without a shift is indefinite: that
 // iteration steps with the projected Hessian instead (one failed
 // factorisation, one more assembly) and is back in the projected phase,
@@ -22,8 +23,9 @@
 // kRetryRatio times its value at the failed try (fewer failed
 // factorisations; the minimiser's basin is approached meanwhile).
 //
-// Exact phase without fixed vertices. The Hessian has a 6(K−1)-dimensional
-// near-null space of rigid motions of the interior shells (SPEC §2), whose
+// Exact phase with rigid modes (6 a shell without fixed vertices, 3 or 1
+// with one or collinear ones). The Hessian has a near-null space of rigid
+// motions of the interior shells, whose
 // eigenvalues are O(‖∇E‖) of either sign, so the unshifted Hessian is rarely
 // positive definite. H + τI is factorised with the first shift of the
 // sequence τ₀, τ₁ = max(4τ₀, ρ), 4τ₁, 16τ₁, … for which Cholesky succeeds
@@ -75,6 +77,7 @@
 
 #include "linalg/sparse_cholesky.h"
 #include "solvers/monitor.h"
+#include "solvers/rigid_modes.h"
 #include "solvers/steihaug_cg.h"
 
 namespace shellnewton::detail {
@@ -146,8 +149,8 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   SparseCholesky cholesky;
   bool factor_ready = false;  // whether `cholesky` holds a factorisation to reuse
   double forcing = kMaxForcing;  // CG's relative residual, for the next reused factorisation
-  // Without fixed vertices the exact Hessian has the rigid near-null space.
-  const bool rigid_modes = monitor.path().fixed_vertices().empty();
+  // Whether the exact Hessian has a rigid near-null space (rigid_modes.h).
+  const bool rigid_modes = has_rigid_modes(monitor.path(), x);
   const double radius = rms_radius(monitor.path().shells(x).front());
   bool exact = false;  // the phase: projected Hessian first
   double retry_below = std::numeric_limits<double>::infinity();  // the exact Hessian is tried when ‖∇E‖ is below

@@ -48,8 +48,9 @@
 // complement (every search direction is in the range of P), on a consistent
 // system since ∇E is in it too; the step has no first-order rigid
 // component, and the result cannot depend on one. The trust region bounds
-// the steps besides. With fixed vertices (assumed to pin every shell: at
-// least three non-collinear) there are no rigid modes and P = I.
+// the steps besides. Fixed vertices leave fewer modes (rigid_modes.h:
+// 3 with one, 1 with collinear ones, none with three non-collinear ones:
+// P = I), and P removes those.
 //
 // Round-off. Near the minimiser the model decrease falls below the round-off
 // of E; when both it and |E(x) − E(x + s)| are below 1e-12 |E|, the actual
@@ -135,7 +136,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
       monitor.hessian(x, hessian, grad);
       if (!product) {
         product.emplace(hessian);
-        preconditioner.emplace(preconditioner_kind, hessian, path.steps() - 1, path.fixed_vertices().empty());
+        preconditioner.emplace(preconditioner_kind, path);
       }
       const bool factorized = monitor.linear_algebra([&] {
         product->set_values(hessian);

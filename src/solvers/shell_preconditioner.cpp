@@ -6,6 +6,8 @@
 #include <cmath>
 #include <shellnewton/errors.h>
 
+#include "solvers/rigid_modes.h"
+
 namespace shellnewton::detail {
 namespace {
 
@@ -13,6 +15,13 @@ namespace {
 // |diagonal entry|: a shift below it would not change the factor measurably.
 constexpr double kMinRelativeShift = 1e-8;
 constexpr int kMaxShiftIncreases = 40;
+
+// Orthonormal columns spanning the columns of `basis` (of full column rank).
+Eigen::MatrixXd orthonormal_columns(const Eigen::MatrixXd& basis) {
+  if (basis.cols() == 0) return Eigen::MatrixXd(basis.rows(), 0);
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(basis);
+  return qr.householderQ() * Eigen::MatrixXd::Identity(basis.rows(), basis.cols());
+}
 
 // Orthonormal columns spanning the infinitesimal rigid motions of the points
 // p_j = v.segment<3>(3j): the translations e_c and the rotations e_c × (p_j − centroid).
@@ -28,8 +37,7 @@ Eigen::MatrixXd rigid_modes(const Eigen::Ref<const Eigen::VectorXd>& v) {
       modes.block<3, 1>(3 * j, 3 + c) = Eigen::Vector3d::Unit(c).cross(p);
     }
   }
-  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(modes);
-  return qr.householderQ() * Eigen::MatrixXd::Identity(v.size(), 6);
+  return orthonormal_columns(modes);
 }
 
 }  // namespace
@@ -108,6 +116,11 @@ ShellPreconditioner::ShellPreconditioner(PreconditionerKind kind, const Eigen::S
       time_coupling_(i - 1, j - 1) = 2.0 * std::min(i, j) * (shells + 1 - std::max(i, j)) / (shells + 1);
 }
 
+ShellPreconditioner::ShellPreconditioner(PreconditionerKind kind, const PathEnergy& path)
+    : ShellPreconditioner(kind, path.hessian_pattern(), path.steps() - 1, true) {
+  path_ = &path;
+}
+
 ShellPreconditioner::~ShellPreconditioner() = default;
 
 bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const Eigen::VectorXd& x, int threads,
@@ -116,11 +129,16 @@ bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const
   long attempts = 0;
   const int shells = static_cast<int>(blocks_.size());
   const SerialBlas serial_blas;  // the blocks are factorised in parallel, and their supernodes are small
+  std::vector<Eigen::MatrixXd> bases;
+  if (path_) bases = rigid_mode_bases(*path_, x);
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) reduction(+ : failures, attempts)
   for (int s = 0; s < shells; ++s) {
     Block& block = blocks_[s];
     for (std::size_t k = 0; k < block.source.size(); ++k) block.upper.valuePtr()[k] = upper.valuePtr()[block.source[k]];
-    if (project_rigid_modes_) block.rigid_modes = rigid_modes(x.segment(s * block_size_, block_size_));
+    if (path_)
+      block.rigid_modes = orthonormal_columns(bases[static_cast<std::size_t>(s)]);
+    else if (project_rigid_modes_)
+      block.rigid_modes = rigid_modes(x.segment(s * block_size_, block_size_));
     failures += !update_block(block, attempts);
   }
   factorizations += attempts;
@@ -142,7 +160,7 @@ bool ShellPreconditioner::update_block(Block& block, long& factorizations) {
     return true;
   }
   double shift = block.shift / 4;
-  if (shift < beta) shift = project_rigid_modes_ ? beta : 0.0;
+  if (shift < beta) shift = block.rigid_modes.cols() > 0 ? beta : 0.0;
   for (int attempt = 0; attempt < kMaxShiftIncreases; ++attempt) {
     ++factorizations;
     if (block.factor->factorize(block.upper, shift)) {
@@ -155,7 +173,7 @@ bool ShellPreconditioner::update_block(Block& block, long& factorizations) {
 }
 
 void ShellPreconditioner::project(Eigen::Ref<Eigen::VectorXd> v, const Block& block) const {
-  if (project_rigid_modes_) v -= block.rigid_modes * (block.rigid_modes.transpose() * v);
+  if (block.rigid_modes.cols() > 0) v -= block.rigid_modes * (block.rigid_modes.transpose() * v);
 }
 
 void ShellPreconditioner::apply(const Eigen::VectorXd& r, Eigen::VectorXd& z, int threads) const {

@@ -50,6 +50,10 @@ class ShellPreconditioner {
   /// `rigid_modes`: project out the 6 rigid motions of every shell.
   ShellPreconditioner(PreconditionerKind kind, const Eigen::SparseMatrix<double>& upper_pattern, int shells,
                       bool rigid_modes);
+  /// For the path energy `path` (its Hessian pattern and interior shells):
+  /// projects out the rigid modes its fixed vertices leave each shell
+  /// (rigid_modes.h: 6, 3, 1 or none). `path` must outlive this.
+  ShellPreconditioner(PreconditionerKind kind, const PathEnergy& path);
   ~ShellPreconditioner();
 
   /// Builds M from the Hessian `upper` at the iterate x (also the rigid
@@ -75,6 +79,7 @@ class ShellPreconditioner {
 
   PreconditionerKind kind_;
   bool project_rigid_modes_;
+  const PathEnergy* path_ = nullptr;  // set: the modes by rigid_modes.h
   Eigen::Index block_size_ = 0;
   std::vector<Block> blocks_;
   Eigen::MatrixXd time_coupling_;  // kTimeCoupled: (T/2)⁻¹

@@ -4,6 +4,7 @@
 #include <shellnewton/solver.h>
 
 #include "solvers/monitor.h"
+#include "solvers/saddle_escape.h"
 
 #ifdef __GLIBC__
 #include <malloc.h>
@@ -64,6 +65,9 @@ std::string to_string(Status status) {
     case Status::kSaddle: return "saddle";
     case Status::kInterrupted: return "interrupted";
     case Status::kError: return "error";
+    case Status::kStalled: return "stalled";
+    case Status::kTimeLimit: return "time_limit";
+    case Status::kStationary: return "stationary";
   }
   return "error";
 }
@@ -72,6 +76,10 @@ std::string SolverOptions::validate() const {
   if (std::isnan(gradient_tolerance)) return "invalid gradient tolerance: NaN";
   if (max_iterations < 0) return "invalid max iterations " + std::to_string(max_iterations) + ": must be >= 0";
   if (threads < 0) return "invalid threads " + std::to_string(threads) + ": must be >= 1 (or 0 for the default)";
+  if (!(max_time >= 0) || std::isinf(max_time))
+    return "invalid max time " + std::to_string(max_time) + ": must be finite and >= 0 (0: no limit)";
+  if (max_saddle_escapes < 0) return "invalid max saddle escapes " + std::to_string(max_saddle_escapes) + ": must be >= 0";
+  if (stall_iterations < 0) return "invalid stall iterations " + std::to_string(stall_iterations) + ": must be >= 0";
   if (memory < 0) return "invalid memory " + std::to_string(memory) + ": must be >= 1 (or 0 for the default)";
   if (!(wolfe_c1 > 0 && wolfe_c1 < wolfe_c2 && wolfe_c2 < 1))
     return "invalid strong Wolfe constants c1 = " + std::to_string(wolfe_c1) + ", c2 = " + std::to_string(wolfe_c2) +
@@ -97,7 +105,7 @@ SolverSummary solve(PathEnergy& energy, const SolverOptions& options, Eigen::Vec
   summary.backend = options.backend;
   if (options.threads > 0) energy.set_threads(options.threads);
   detail::SolveMonitor monitor(energy, options, summary);
-  entry(options.backend).minimize(monitor, options, x);
+  detail::minimize_checked(monitor, entry(options.backend).minimize, options, x);
   return summary;
 }
 

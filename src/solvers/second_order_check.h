@@ -1,0 +1,67 @@
+#pragma once
+// The second-order check of a stationary point: whether the exact Hessian
+// over the free unknowns, less the rigid modes the fixed vertices leave
+// (rigid_modes.h), is positive definite, and if not, its index and the most
+// negative eigenvalue with its eigenvector (the direction a saddle is left
+// along). One piece for every backend: solve() runs it where a backend ends
+// with ‖∇E‖ <= tolerance (saddle_escape.h).
+//
+// The rigid modes are removed by a gauge: per interior shell, as many
+// coordinates as it has rigid modes are dropped, chosen by a column-pivoted
+// QR of the modes' basis so that the dropped coordinates' unit vectors span
+// a complement of the modes' span (the modes are transversal to the kept
+// coordinates). At a stationary point H annihilates the rigid modes (H (ω ×
+// x) = ω × ∇E = 0), and H restricted to the kept coordinates has the inertia
+// of H on the quotient by the modes. The test is one CHOLMOD factorisation
+// of that restriction plus δI, δ = 1e-8 · max |diag H| (the smallest shift
+// that counts, as in newton): positive definite means a local minimum up to
+// eigenvalues within δ of 0 (the usual answer, and the cheapest). Otherwise
+// MUMPS' LDLᵀ of the same matrix gives the index (its negative pivots), and
+// Lanczos with full reorthogonalisation on P H P (P: the orthogonal
+// projection onto the complement of the modes) the most negative
+// eigenvalue of H there, with its eigenvector: the Ritz pair of the lowest
+// Ritz value, whose value is an upper bound of the eigenvalue (exact when
+// Lanczos has converged, as it has on small problems; its residual is
+// reported). Any Ritz vector with a negative value is a direction of
+// negative curvature, which is what leaving the saddle needs.
+
+#include <Eigen/Core>
+#include <string>
+
+#include "solvers/monitor.h"
+
+namespace shellnewton::detail {
+
+struct SecondOrderCheck {
+  bool minimum = false;
+  int negative_eigenvalues = -1;  ///< the index (negative pivots of the gauged H + δI); -1: unknown
+  double lowest_eigenvalue = 0.0;  ///< at a saddle: Lanczos' lowest Ritz value of P H P
+  double lanczos_residual = 0.0;   ///< ‖H v − λ v‖ of that Ritz pair (v unit)
+  Eigen::VectorXd direction;       ///< at a saddle: its Ritz vector (unit, orthogonal to the rigid modes)
+  int rigid_modes = 0;             ///< coordinates the gauge dropped
+  double shift = 0.0;              ///< δ
+  std::string description;         ///< for the solve's message
+};
+
+/// Checks the point x (its E finite). Assembles the exact Hessian through
+/// the monitor (counted), times the work in the summary's
+/// timings.second_order_check (the factorisations also as linear algebra).
+SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd& x);
+
+/// The lowest eigenpair of the symmetric operator `multiply` on the range of
+/// the orthogonal projection `project` (applied in place), by Lanczos with
+/// full reorthogonalisation from a fixed pseudo-random start: at most
+/// `max_iterations` steps, fewer once the pair's residual is below
+/// `tolerance` times the largest |Ritz value|. Returns the Ritz value, the
+/// unit Ritz vector and its residual norm.
+struct Eigenpair {
+  double value = 0.0;
+  Eigen::VectorXd vector;
+  double residual = 0.0;
+  int iterations = 0;
+};
+Eigenpair lowest_eigenpair(const std::function<void(const Eigen::VectorXd&, Eigen::VectorXd&)>& multiply,
+                           const std::function<void(Eigen::VectorXd&)>& project, Eigen::Index size,
+                           int max_iterations, double tolerance);
+
+}  // namespace shellnewton::detail
