@@ -170,7 +170,7 @@ TEST_P(BackendInterface, ReturnsAtOnceWhenThereIsNothingToDo) {
   const SolverSummary s = solve(energy_, o, x);
   EXPECT_EQ(s.status, Status::kSaddle) << s.message;
   EXPECT_EQ(s.iterations, 0);
-  EXPECT_EQ(s.hessian_evaluations, 1);
+  EXPECT_EQ(s.hessian_evaluations, 0);  // the check's own Hessian is not the backend's
   EXPECT_TRUE(s.second_order_checked);
   EXPECT_GE(s.negative_eigenvalues, 1);
   EXPECT_LT(s.lowest_eigenvalue, 0.0);

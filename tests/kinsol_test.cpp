@@ -118,13 +118,18 @@ TEST_P(KinsolSaddle, FlatStationaryPointOfABucklingPlateIsASaddle) {
   EXPECT_GE(negative, 1);
 
   // Newton from the same start: the symmetry holds every descent method on
-  // the plane too (it never reaches the tolerance there, the saddle's
-  // indefinite Hessian slowing it down, but it stays flat).
+  // the plane too, up to the saddle; only the escape from it along
+  // negative curvature (saddle_escape.h) leaves the plane.
   VectorXd same = start;
   const SolverSummary m = solve(e, tight_options(e, same, Backend::kNewton), same);
-  std::printf("newton from the same start: %s after %d iterations, E %.15g, |z| up to %.3g\n",
-              to_string(m.status).c_str(), m.iterations, m.path_energy, max_abs_z(e, same));
-  EXPECT_EQ(max_abs_z(e, same), 0.0);
+  std::printf("newton from the same start: %s after %d iterations, %d saddle escapes, E %.15g, |z| up to %.3g\n",
+              to_string(m.status).c_str(), m.iterations, m.saddle_escapes, m.path_energy, max_abs_z(e, same));
+  bool left_by_escape = false;
+  for (const IterationRecord& r : m.history) {
+    left_by_escape = left_by_escape || r.saddle_escape;
+    if (!left_by_escape) EXPECT_GE(r.path_energy, s.path_energy * (1 - 1e-12)) << "below the saddle before an escape";
+  }
+  if (m.saddle_escapes == 0) EXPECT_EQ(max_abs_z(e, same), 0.0);
 
   // Break the plane by a bump of 1e-6 in the middle shell: newton descends to
   // a buckled path of much lower energy, a minimum; kinsol, an exact Newton
@@ -189,8 +194,8 @@ TEST(KinsolDirectIndefinite, SolvesIndefiniteNewtonSystemsByLdltAndAgreesWithNew
       << s.message;
   EXPECT_GE(indefinite, 1);
   EXPECT_EQ(systems, s.iterations);
-  // One LLᵀ attempt per system, one LDLᵀ per indefinite one, one LLᵀ for the end point's inertia.
-  EXPECT_EQ(s.factorizations, systems + indefinite + 1);
+  // One LLᵀ attempt per system, one LDLᵀ per indefinite one (the shared end-point check is not counted).
+  EXPECT_EQ(s.factorizations, systems + indefinite);
   EXPECT_GE(most_negative, negative);
 
   EXPECT_LE(std::abs(s.path_energy - newton.path_energy), 1e-8 * newton.path_energy);

@@ -210,7 +210,7 @@ TEST_F(SolveCliTest, ConvergesAndWritesThePathWithItsReport) {
   EXPECT_GE(r["factorizations"].get<int>(), 1);
   EXPECT_GE(r["factorizations"].get<int>() + r["krylov_iterations"].get<int>(), r["linear_solves"].get<int>());
   EXPECT_GE(r["wall_seconds"].get<double>(), r["timings"]["total"].get<double>());
-  for (const char* part : {"assembly", "factorization", "line_search", "total"})
+  for (const char* part : {"assembly", "factorization", "line_search", "total", "second_order_check"})
     EXPECT_GE(r["timings"][part].get<double>(), 0.0) << part;
 
   // The history: one entry per iteration and the start, decreasing energy.

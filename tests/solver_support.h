@@ -203,9 +203,8 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 
 // The summary agrees with its history, and its counts with the algorithm of
 // its backend (s.backend; `variant` for kinsol). n iterations:
-// - every backend: a Hessian for the second-order check at a stationary end
-//   point (more after saddle escapes: not judged here); records 0, …, n
-//   (step 0 at the start), time never goes
+// - every backend (the second-order check at the end is not in the counts):
+//   records 0, …, n (step 0 at the start), time never goes
 //   back, the end state is the last record, at least one gradient per record,
 //   the timings add up;
 // - newton: per iteration one solve, a gradient after the step, at least one
@@ -228,8 +227,7 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 //   factorisation per iteration, at most one inertia correction each, at
 //   most IndefinitenessProbe::kMaxIterations probe CG iterations per Hessian;
 // - dfp, lbfgs: per iteration at least one gradient (at the accepted point)
-//   and two energies, the summary's gradients are the last record's (and
-//   the check's Hessian, which counts as a gradient too), no
+//   and two energies, the summary's gradients are the last record's, no
 //   Hessian, no skipped update (the strong Wolfe conditions give yᵀs > 0).
 inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int interior_shells,
                                                     KinsolLinearSolver variant = KinsolLinearSolver::kDirect) {
@@ -240,8 +238,6 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
   };
   constexpr long kAny = std::numeric_limits<long>::max();
   constexpr double kNoBound = std::numeric_limits<double>::infinity();
-  // The second-order checks at the end: one Hessian (and one or two factorisations) each.
-  const long checks = s.second_order_checked ? 1 + s.saddle_escapes : 0;
   const bool quasi_newton = s.backend == Backend::kDfp || s.backend == Backend::kLbfgs;
   // The range of the step (or radius) after the start, and whether the shift must be 0.
   double max_step = kNoBound;
@@ -249,7 +245,7 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
   switch (s.backend) {
     case Backend::kNewton:
       max_step = 1.0;
-      count("Hessians", s.hessian_evaluations, n, 2 * n + checks);
+      count("Hessians", s.hessian_evaluations, n, 2 * n);
       count("solves", s.linear_solves, n, n);
       count("factorisations", s.factorizations, std::min(n, 1L), kAny);
       count("CG iterations", s.krylov_iterations, n - std::min(n, s.factorizations), 20 * s.hessian_evaluations);
@@ -259,13 +255,13 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       unshifted = true;
       count("CG solves", s.linear_solves, n, n);
       count("CG iterations", s.krylov_iterations, n, kAny);
-      count("Hessians", s.hessian_evaluations, std::min(n, 1L), n + checks);
+      count("Hessians", s.hessian_evaluations, std::min(n, 1L), n);
       count("factorisations", s.factorizations, s.hessian_evaluations * interior_shells, kAny);
       count("energies", s.energy_evaluations, s.gradient_evaluations + n, kAny);
       break;
     case Backend::kKinsol:
       max_step = 1.0 + 1e-9;
-      count("Hessians", s.hessian_evaluations, n, n + 1 + checks);
+      count("Hessians", s.hessian_evaluations, n, n + 1);
       count("Newton systems", s.linear_solves, n, n);
       if (variant == KinsolLinearSolver::kDirect) {
         count("factorisations", s.factorizations, n, kAny);
@@ -276,18 +272,18 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       }
       break;
     case Backend::kIpopt:
-      count("Hessians", s.hessian_evaluations, std::min(n, 1L), 2 * n + checks);
+      count("Hessians", s.hessian_evaluations, std::min(n, 1L), 2 * n);
       count("factorisations", s.factorizations, n, kAny);
       count("inertia corrections", s.inertia_corrections, 0, n);
       count("probe CG iterations", s.krylov_iterations, 0,
-            detail::IndefinitenessProbe::kMaxIterations * (s.hessian_evaluations - checks));
+            detail::IndefinitenessProbe::kMaxIterations * s.hessian_evaluations);
       break;
     case Backend::kDfp:
     case Backend::kLbfgs:
-      count("Hessians", s.hessian_evaluations, checks, checks);
+      count("Hessians", s.hessian_evaluations, 0, 0);
       count("skipped updates", s.skipped_updates, 0, 0);
-      if (!s.history.empty()) count("gradients", s.gradient_evaluations, s.history.back().gradient_evaluations + checks,
-                                    s.history.back().gradient_evaluations + checks);
+      if (!s.history.empty()) count("gradients", s.gradient_evaluations, s.history.back().gradient_evaluations,
+                                    s.history.back().gradient_evaluations);
       break;
   }
   count("records", static_cast<long>(s.history.size()), n + 1, n + 1);

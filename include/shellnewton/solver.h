@@ -115,7 +115,7 @@ struct Timings {
   double factorization = 0.0;  ///< linear algebra: factorisations and solves
   double line_search = 0.0;    ///< energy evaluations of the line search
   double total = 0.0;
-  double second_order_check = 0.0;  ///< the end-point checks (their Hessians and factorisations, also counted above)
+  double second_order_check = 0.0;  ///< the end-point checks (a Hessian and factorisations each; not in the counts or the parts above, in total)
 };
 
 struct SolverSummary {

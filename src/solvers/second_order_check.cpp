@@ -131,33 +131,29 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
   const std::vector<Eigen::MatrixXd> bases = rigid_mode_bases(path, x);
   Eigen::SparseMatrix<double> hessian;
   Eigen::VectorXd grad;
-  monitor.hessian(x, hessian, grad);
+  path.hessian(x, hessian, &grad);  // not in the backend's counts: timings.second_order_check has it
   const Gauge gauge = rigid_mode_gauge(bases, x.size());
   check.rigid_modes = gauge.dropped;
   const Eigen::SparseMatrix<double> gauged = restricted(hessian, gauge);
   check.shift = negligible_shift(hessian);
   const std::string matrix = "H + " + format(check.shift) + " I over the free unknowns less " +
                              std::to_string(check.rigid_modes) + " rigid modes";
-  check.minimum = gauged.cols() == 0 || monitor.linear_algebra([&] {
-                    SparseCholesky cholesky;
-                    cholesky.analyze(gauged);
-                    monitor.count_factorization();
-                    return cholesky.factorize(gauged, check.shift);
-                  });
+  check.minimum = gauged.cols() == 0 || [&] {
+    SparseCholesky cholesky;
+    cholesky.analyze(gauged);
+    return cholesky.factorize(gauged, check.shift);
+  }();
   if (check.minimum) {
     check.negative_eigenvalues = 0;
     check.description = "a verified minimum: " + matrix + " is positive definite";
   } else {
     std::string index = "its inertia is unknown (a zero pivot in its LDL^T)";
-    monitor.linear_algebra([&] {
-      SparseLdlt ldlt;
-      ldlt.analyze(gauged);
-      monitor.count_factorization();
-      if (ldlt.factorize(gauged, check.shift)) {
-        check.negative_eigenvalues = ldlt.negative_pivots();
-        index = "index " + std::to_string(check.negative_eigenvalues) + " (negative pivots of its LDL^T)";
-      }
-    });
+    SparseLdlt ldlt;
+    ldlt.analyze(gauged);
+    if (ldlt.factorize(gauged, check.shift)) {
+      check.negative_eigenvalues = ldlt.negative_pivots();
+      index = "index " + std::to_string(check.negative_eigenvalues) + " (negative pivots of its LDL^T)";
+    }
     // Lanczos on P H P over all free unknowns (P removes each shell's modes).
     const std::vector<Eigen::MatrixXd> modes = orthonormal(bases);
     const Eigen::Index block = x.size() / std::max<Eigen::Index>(1, static_cast<Eigen::Index>(bases.size()));
@@ -170,8 +166,7 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
     const auto multiply = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
       out.noalias() = hessian.selfadjointView<Eigen::Upper>() * in;
     };
-    const Eigenpair lowest = monitor.linear_algebra(
-        [&] { return lowest_eigenpair(multiply, project, x.size(), kLanczosIterations, kLanczosTolerance); });
+    const Eigenpair lowest = lowest_eigenpair(multiply, project, x.size(), kLanczosIterations, kLanczosTolerance);
     check.lowest_eigenvalue = lowest.value;
     check.lanczos_residual = lowest.residual;
     check.direction = lowest.vector;

@@ -43,9 +43,9 @@ struct SecondOrderCheck {
   std::string description;         ///< for the solve's message
 };
 
-/// Checks the point x (its E finite). Assembles the exact Hessian through
-/// the monitor (counted), times the work in the summary's
-/// timings.second_order_check (the factorisations also as linear algebra).
+/// Checks the point x (its E finite). Its Hessian and factorisations are
+/// not in the summary's counts or its other timings, which are the
+/// backend's: the work is timed in timings.second_order_check alone.
 SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd& x);
 
 /// The lowest eigenpair of the symmetric operator `multiply` on the range of
