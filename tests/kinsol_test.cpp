@@ -127,9 +127,13 @@ TEST_P(KinsolSaddle, FlatStationaryPointOfABucklingPlateIsASaddle) {
   bool left_by_escape = false;
   for (const IterationRecord& r : m.history) {
     left_by_escape = left_by_escape || r.saddle_escape;
-    if (!left_by_escape) EXPECT_GE(r.path_energy, s.path_energy * (1 - 1e-12)) << "below the saddle before an escape";
+    if (!left_by_escape) {
+      EXPECT_GE(r.path_energy, s.path_energy * (1 - 1e-12)) << "below the saddle before an escape";
+    }
   }
-  if (m.saddle_escapes == 0) EXPECT_EQ(max_abs_z(e, same), 0.0);
+  if (m.saddle_escapes == 0) {
+    EXPECT_EQ(max_abs_z(e, same), 0.0);
+  }
 
   // Break the plane by a bump of 1e-6 in the middle shell: newton descends to
   // a buckled path of much lower energy, a minimum; kinsol, an exact Newton
