@@ -203,7 +203,8 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 
 // The summary agrees with its history, and its counts with the algorithm of
 // its backend (s.backend; `variant` for kinsol). n iterations:
-// - every backend: records 0, …, n (step 0 at the start), time never goes
+// - every backend (the second-order check at the end is not in the counts):
+//   records 0, …, n (step 0 at the start), time never goes
 //   back, the end state is the last record, at least one gradient per record,
 //   the timings add up;
 // - newton: per iteration one solve, a gradient after the step, at least one
@@ -217,8 +218,8 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 //   step), at least one block factorisation per interior shell and Hessian,
 //   a trial energy per iteration; the record's step is the radius (> 0), no
 //   Hessian shift;
-// - kinsol: per iteration one Hessian and one Newton system (+1 Hessian: the
-//   inertia check at a stationary end point); direct factorises at least
+// - kinsol: per iteration one Hessian and one Newton system (+1 Hessian: at
+//   the last iterate, where KINSOL's setup assembles it before stopping); direct factorises at least
 //   once per system (LLᵀ, then LDLᵀ if indefinite), krylov refreshes its
 //   preconditioner now and then and iterates; steps in (0, 1], shifts >= 0;
 // - ipopt: at most two Hessians per iteration (an exact one the probe
@@ -336,7 +337,7 @@ struct BackendCase {
   KinsolLinearSolver variant = KinsolLinearSolver::kDirect;
   // Words in the message of a converged solve, and of one stopped by the
   // iteration limit (those of newton, newton-cg, dfp and lbfgs by default).
-  std::string converged_word = "<= tolerance", limit_word = "stopped after";
+  std::string converged_word = "a verified minimum", limit_word = "stopped after";
   // E never increases (kinsol iterates on ∇E = 0 and Ipopt's filter line
   // search accepts increases: neither is a descent method).
   bool monotone = true;
@@ -349,9 +350,6 @@ struct BackendCase {
   // The small scene whose agreement test is too slow for the unit tests
   // (it is in a test labelled slow).
   std::string slow_scene;
-  // At a point within the tolerance it checks the Hessian's inertia: an
-  // indefinite one is reported a saddle, after one Hessian (kinsol).
-  bool inertia_check = false;
   // The rigid-motion test solves the plate with this many steps to the
   // tight tolerance, twice (0: not tested; dfp and lbfgs need thousands of
   // iterations, kinsol passes, 2e-16 in E with K = 4, but doubles the
@@ -381,10 +379,8 @@ inline std::vector<BackendCase> backend_cases() {
     k.label = "kinsol_" + to_string(variant);
     k.backend = Backend::kKinsol;
     k.variant = variant;
-    k.converged_word = "a minimum";
     k.limit_word = "KIN_MAXITER_REACHED";
     k.monotone = false;
-    k.inertia_check = true;
     k.rigid_motion_steps = 0;
     cases.push_back(k);
   }

@@ -158,6 +158,9 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
        true},
       {"write-levels", &s.write_levels,
        "write every level of the cascade (level_<l>_start.ply, _end.ply, _fixed.txt, coarsest first) into this folder"},
+      {"max-time", &s.max_time, "stop after the iteration that passes this many seconds (0: no limit); exit status 2"},
+      {"no-second-order-check", &s.no_second_order_check,
+       "skip the check that the end point is a minimum (huge problems): the status is then stationary, not converged"},
   };
 }
 

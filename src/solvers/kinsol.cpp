@@ -4,9 +4,9 @@
 // SUNLinearSolver that solves with the exact, possibly indefinite Hessian
 // (CHOLMOD LLᵀ, MUMPS LDLᵀ when that fails), or krylov, SPGMR on exact
 // Hessian products preconditioned by CHOLMOD. A Levenberg shift ∝ ‖∇E‖ lifts
-// the rigid motions; shellnewton's test of ‖∇E‖ stops the solve; the end
-// point's inertia tells a minimum from a saddle. The design and the
-// measurements behind it: docs/backends.md, "kinsol".
+// the rigid motions; shellnewton's test of ‖∇E‖ stops the solve; the shared
+// second-order check tells a minimum from a saddle (second_order_check.h).
+// The design and the measurements behind it: docs/backends.md, "kinsol".
 
 #include <kinsol/kinsol.h>
 #include <kinsol/kinsol_ls.h>
@@ -28,6 +28,7 @@
 #include "linalg/sparse_cholesky.h"
 #include "linalg/sparse_ldlt.h"
 #include "solvers/monitor.h"
+#include "solvers/rigid_modes.h"
 
 namespace shellnewton::detail {
 namespace {
@@ -83,7 +84,7 @@ class KinsolMinimizer {
   KinsolMinimizer(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x)
       : monitor_(monitor), options_(options), x_(x), krylov_(options.kinsol_linear_solver == KinsolLinearSolver::kKrylov) {
     const PathEnergy& path = monitor.path();
-    if (path.fixed_vertices().size() < 3) rigid_radius_ = rms_radius(path.shells(x).front());
+    if (has_rigid_modes(path, x)) rigid_radius_ = rms_radius(path.shells(x).front());
   }
 
   void run();
@@ -131,7 +132,6 @@ class KinsolMinimizer {
   void finish_stationary();
   std::string descent_report() const;
   std::string jacobian_report() const;
-  std::string saddle_index(double delta);
 
   SolveMonitor& monitor_;
   const SolverOptions& options_;
@@ -156,7 +156,6 @@ class KinsolMinimizer {
   // The linearisation at the current iterate.
   Eigen::SparseMatrix<double> hessian_;
   double shift_ = 0.0;  // σ
-  int hessian_iteration_ = -1;
 
   SparseCholesky preconditioner_;
   bool preconditioner_analysed_ = false, preconditioner_ready_ = false;
@@ -194,7 +193,6 @@ bool KinsolMinimizer::start_iteration(const Eigen::VectorXd& u) {
   Eigen::VectorXd grad;
   const double energy = monitor_.hessian(u, hessian_, grad);
   if (setups_++ > 0) accept(u, energy, grad);
-  hessian_iteration_ = iteration_;
   if (stop_ != Stop::kNone) return false;
   shift_ = rigid_shift(grad.norm());
   return true;
@@ -507,47 +505,13 @@ std::string KinsolMinimizer::jacobian_report() const {
          std::to_string(most_negative_pivots_) + " negative eigenvalues)";
 }
 
-// The iterate meets the tolerance: a minimum, or a saddle if the Hessian
-// (beyond its rigid near-null modes) is not positive semidefinite.
+// The iterate meets the tolerance: stationary. Whether it is a minimum or a
+// saddle, the shared second-order check decides (second_order_check.h).
 void KinsolMinimizer::finish_stationary() {
-  const std::string stationary =
-      "gradient norm " + format(gradient_norm_) + " <= tolerance " + format(monitor_.tolerance());
-  if (x_.size() == 0) return monitor_.finish(Status::kConverged, stationary, energy_, gradient_norm_);
-  if (hessian_iteration_ != iteration_) {
-    Eigen::VectorXd grad;
-    monitor_.hessian(x_, hessian_, grad);
-  }
-  const double delta = rigid_shift(gradient_norm_) + negligible_shift(hessian_);
-  const bool minimum = monitor_.linear_algebra([&] {
-    SparseCholesky cholesky;
-    cholesky.analyze(hessian_);
-    monitor_.count_factorization();
-    return cholesky.factorize(hessian_, delta);
-  });
-  const std::string shifted = "H + " + format(delta) + " I";
-  if (minimum)
-    return monitor_.finish(Status::kConverged,
-                           stationary + "; a minimum: " + shifted + " is positive definite" + descent_report() +
-                               jacobian_report(),
-                           energy_, gradient_norm_);
-  monitor_.finish(Status::kSaddle,
-                  stationary + " but not a minimum: " + shifted + " is not positive definite; " +
-                      saddle_index(delta) + descent_report() + jacobian_report(),
+  monitor_.finish(Status::kConverged,
+                  "gradient norm " + format(gradient_norm_) + " <= tolerance " + format(monitor_.tolerance()) +
+                      descent_report() + jacobian_report(),
                   energy_, gradient_norm_);
-}
-
-// The number of negative eigenvalues of H + δI (the saddle's index) by one
-// LDLᵀ, where a ladder of Cholesky shifts would only bracket the smallest.
-// A failing MUMPS throws InternalError, which solve() passes on (x_ holds
-// the stationary point).
-std::string KinsolMinimizer::saddle_index(double delta) {
-  return monitor_.linear_algebra([&] {
-    if (!ldlt_analysed_) ldlt_.analyze(hessian_);
-    ldlt_analysed_ = true;
-    monitor_.count_factorization();
-    if (!ldlt_.factorize(hessian_, delta)) return std::string("it is singular (a zero pivot in its LDL^T)");
-    return "its LDL^T has " + std::to_string(ldlt_.negative_pivots()) + " negative pivots (eigenvalues)";
-  });
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 
 #include "linalg/sparse_cholesky.h"
 #include "solvers/monitor.h"
+#include "solvers/rigid_modes.h"
 #include "solvers/steihaug_cg.h"
 
 namespace shellnewton::detail {
@@ -101,11 +102,11 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   SparseCholesky cholesky;
   bool factor_ready = false;  // whether `cholesky` holds a factorisation to reuse
   double forcing = kMaxForcing;  // CG's relative residual, for the next reused factorisation
-  // Without fixed vertices the exact Hessian has the rigid near-null space.
-  const bool rigid_modes = monitor.path().fixed_vertices().empty();
+  // Whether the exact Hessian has a rigid near-null space (rigid_modes.h).
+  const bool rigid_modes = has_rigid_modes(monitor.path(), x);
   // Whether an exact Hessian that is not positive definite is shifted (the
-  // ladder) rather than replaced by the projected one: always without fixed
-  // vertices, with them once the projected phase has stalled.
+  // ladder) rather than replaced by the projected one: always with rigid
+  // modes, with the shells pinned once the projected phase has stalled.
   bool shift_exact = rigid_modes;
   int projected_since_failure = -1;  // projected iterations since the last failed exact try (-1: none failed)
   const double radius = rms_radius(monitor.path().shells(x).front());

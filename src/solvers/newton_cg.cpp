@@ -76,7 +76,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
       monitor.hessian(x, hessian, grad);
       if (!product) {
         product.emplace(hessian);
-        preconditioner.emplace(preconditioner_kind, hessian, path.steps() - 1, path.fixed_vertices().empty());
+        preconditioner.emplace(preconditioner_kind, hessian, path);  // the pattern from the Hessian: no copy
       }
       const bool factorized = monitor.linear_algebra([&] {
         product->set_values(hessian);

@@ -9,6 +9,8 @@
 #include <memory>
 #include <shellnewton/errors.h>
 
+#include "solvers/rigid_modes.h"
+
 namespace shellnewton::detail {
 namespace {
 
@@ -16,6 +18,13 @@ namespace {
 // |diagonal entry|: a shift below it would not change the factor measurably.
 constexpr double kMinRelativeShift = 1e-8;
 constexpr int kMaxShiftIncreases = 40;
+
+// Orthonormal columns spanning the columns of `basis` (of full column rank).
+Eigen::MatrixXd orthonormal_columns(const Eigen::MatrixXd& basis) {
+  if (basis.cols() == 0) return Eigen::MatrixXd(basis.rows(), 0);
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(basis);
+  return qr.householderQ() * Eigen::MatrixXd::Identity(basis.rows(), basis.cols());
+}
 
 // Orthonormal columns spanning the infinitesimal rigid motions of the points
 // p_j = v.segment<3>(3j): the translations e_c and the rotations e_c × (p_j − centroid).
@@ -31,8 +40,7 @@ Eigen::MatrixXd rigid_modes(const Eigen::Ref<const Eigen::VectorXd>& v) {
       modes.block<3, 1>(3 * j, 3 + c) = Eigen::Vector3d::Unit(c).cross(p);
     }
   }
-  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(modes);
-  return qr.householderQ() * Eigen::MatrixXd::Identity(v.size(), 6);
+  return orthonormal_columns(modes);
 }
 
 }  // namespace
@@ -163,6 +171,12 @@ ShellPreconditioner::ShellPreconditioner(PreconditionerKind kind, const Eigen::S
       time_coupling_(i - 1, j - 1) = 2.0 * std::min(i, j) * (shells + 1 - std::max(i, j)) / (shells + 1);
 }
 
+ShellPreconditioner::ShellPreconditioner(PreconditionerKind kind, const Eigen::SparseMatrix<double>& upper_pattern,
+                                         const PathEnergy& path, double factor_budget)
+    : ShellPreconditioner(kind, upper_pattern, path.steps() - 1, true, factor_budget) {
+  path_ = &path;
+}
+
 ShellPreconditioner::~ShellPreconditioner() = default;
 
 double ShellPreconditioner::shift(int shell) const {
@@ -190,9 +204,14 @@ bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const
   const Eigen::Index n = block_size_;
   const Eigen::VectorXd diagonal = kind_ == PreconditionerKind::kDiagonal ? Eigen::VectorXd(upper.diagonal())
                                                                           : Eigen::VectorXd();
+  std::vector<Eigen::MatrixXd> bases;
+  if (path_) bases = rigid_mode_bases(*path_, x);
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (int s = 0; s < shells_; ++s) {
-    if (project_rigid_modes_) rigid_modes_[static_cast<std::size_t>(s)] = rigid_modes(x.segment(s * n, n));
+    if (path_)
+      rigid_modes_[static_cast<std::size_t>(s)] = orthonormal_columns(bases[static_cast<std::size_t>(s)]);
+    else if (project_rigid_modes_)
+      rigid_modes_[static_cast<std::size_t>(s)] = rigid_modes(x.segment(s * n, n));
     if (kind_ == PreconditionerKind::kDiagonal) {
       const Eigen::VectorXd d = diagonal.segment(s * n, n);
       const double beta = kMinRelativeShift * std::max(d.cwiseAbs().maxCoeff(), 1e-300);
@@ -227,8 +246,10 @@ bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const
 bool ShellPreconditioner::update_factor(Factor& factor, const Eigen::SparseMatrix<double>& block,
                                         long& factorizations) {
   const double beta = kMinRelativeShift * std::max(block.diagonal().cwiseAbs().maxCoeff(), 1e-300);
+  bool rigid = false;  // some shell of the factor keeps rigid modes: its block is singular
+  for (int s = factor.first; s < factor.last; ++s) rigid = rigid || rigid_modes_[static_cast<std::size_t>(s)].cols() > 0;
   double shift = factor.shift / 4;
-  if (shift < beta) shift = project_rigid_modes_ ? beta : 0.0;
+  if (shift < beta) shift = rigid ? beta : 0.0;
   for (int attempt = 0; attempt < kMaxShiftIncreases; ++attempt) {
     ++factorizations;
     if (factor.cholesky->factorize(block, shift)) {
@@ -241,9 +262,8 @@ bool ShellPreconditioner::update_factor(Factor& factor, const Eigen::SparseMatri
 }
 
 void ShellPreconditioner::project(Eigen::Ref<Eigen::VectorXd> v, int shell) const {
-  if (!project_rigid_modes_) return;
   const Eigen::MatrixXd& modes = rigid_modes_[static_cast<std::size_t>(shell)];
-  v -= modes * (modes.transpose() * v);
+  if (modes.cols() > 0) v -= modes * (modes.transpose() * v);
 }
 
 Eigen::MatrixXd ShellPreconditioner::gather(const Eigen::VectorXd& r, const Factor& factor) const {

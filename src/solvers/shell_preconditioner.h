@@ -75,6 +75,11 @@ class ShellPreconditioner {
   /// `rigid_modes`: project out the 6 rigid motions of every shell.
   ShellPreconditioner(PreconditionerKind kind, const Eigen::SparseMatrix<double>& upper_pattern, int shells,
                       bool rigid_modes, double factor_budget = kDefaultFactorBudget);
+  /// For the path energy `path` (`upper_pattern`: its Hessian's pattern, or a
+  /// Hessian in it): projects out the rigid modes its fixed vertices leave
+  /// each shell (rigid_modes.h: 6, 3, 1 or none). `path` must outlive this.
+  ShellPreconditioner(PreconditionerKind kind, const Eigen::SparseMatrix<double>& upper_pattern, const PathEnergy& path,
+                      double factor_budget = kDefaultFactorBudget);
   ~ShellPreconditioner();
 
   /// Builds M from the Hessian `upper` at the iterate x (also the rigid
@@ -104,6 +109,7 @@ class ShellPreconditioner {
   PreconditionerKind kind_;
   bool project_rigid_modes_;
   int shells_ = 0;
+  const PathEnergy* path_ = nullptr;  // set: the modes by rigid_modes.h
   Eigen::Index block_size_ = 0;
   // The shell blocks' common pattern; a block's entries are the last ones of
   // each of its columns in the path Hessian (the rest couple to shell s − 1).
