@@ -7,7 +7,11 @@
 #  2. a short libFuzzer run of each fuzz target (clang, into build-fuzz/),
 #     seeded with the bundled meshes and scenes (docs/fuzzing.md).
 # SHELLNEWTON_FUZZ_SECONDS sets the length of each fuzz run (default 45).
+#
+#   bash scripts/run-checks.sh [sanitize] [fuzz]     (no argument: both)
 set -euo pipefail
+checks=("${@:-sanitize fuzz}")
+wants() { [[ " ${checks[*]} " == *" $1 "* ]]; }
 # shellcheck source=scripts/setup.sh
 source "$(dirname "${BASH_SOURCE[0]}")/setup.sh"
 install_packages
@@ -16,6 +20,7 @@ root="$SHELLNEWTON_ROOT"
 
 # 1. Sanitizers. OpenBLAS, MUMPS and Ipopt are not instrumented; the
 # suppressions file lists what LeakSanitizer reports inside them.
+if wants sanitize; then
 SHELLNEWTON_BUILD_DIR="$root/build-sanitize"
 configure_and_build -DSHELLNEWTON_SANITIZE=ON -DSHELLNEWTON_BUILD_BENCH=OFF
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"
@@ -25,6 +30,8 @@ start=$SECONDS
 ctest --test-dir "$SHELLNEWTON_BUILD_DIR" --output-on-failure -j2 -LE slow -E '^install_consumer$'
 echo "checks: sanitizer tests took $((SECONDS - start)) s"
 unset ASAN_OPTIONS LSAN_OPTIONS UBSAN_OPTIONS
+fi
+wants fuzz || exit 0
 
 # 2. Fuzzing: each target on a scratch copy of its seeds; a finding (a crash,
 # a sanitizer report, an exception other than InputError) fails the run and
