@@ -257,7 +257,7 @@ class BadInputTest : public shellnewton::test_support::CliFixture {
         run({"solve", "--start", square, "--end", square_bent, "--steps", "2", "--quiet", "--out", out()});
     ASSERT_EQ(good.status, 0) << good.err;
     earlier_ = snapshot();
-    ASSERT_EQ(earlier_.size(), 4u);
+    ASSERT_EQ(earlier_.size(), 8u);  // 3 shells as .ply and .vtp, path.pvd, report.json
   }
 
   std::map<std::string, std::string> snapshot() const {
@@ -361,8 +361,8 @@ std::vector<BadArguments> bad_arguments(const BadInputTest& t) {
            {"--steps", "0", "must be >= 1"},
            {"--steps", "-3", "must be >= 1"},
            {"--steps", "2000000000", "too many"},
-           {"--steps", "99999999999", "--steps = 99999999999"},
-           {"--steps", "2.5", "--steps = 2.5"},
+           {"--steps", "99999999999", "--steps: expected an integer or auto, got '99999999999'"},
+           {"--steps", "2.5", "--steps: expected an integer or auto, got '2.5'"},
            {"--max-iter", "-1", "max-iter"},
            {"--threads", "-2", "threads"},
            {"--threads", "100000", "at most 1024"},

@@ -342,9 +342,12 @@ TEST(QuasiNewtonSolve, LimitedDfpWithFullMemoryReproducesTheDenseIterates) {
 // 4. Limits: the round-off floor, the size of the dense inverse (the
 // interface every backend shares is tested in backend_interface_test)
 
-// Driven to tolerance 0, the solve ends at the round-off floor with a
-// line-search failure that says so.
-TEST(QuasiNewtonSolve, ToleranceZeroEndsInALineSearchFailure) {
+// Driven to tolerance 0, the solve ends at the round-off floor, in bounded
+// time, with a status and a message that say so: a line-search failure
+// (no trial step decreases E or ‖∇E‖) or the shared stall rule (100
+// iterations within E's round-off), whichever comes first; the floor is
+// below 1e-13 of the start's ‖∇E‖.
+TEST(QuasiNewtonSolve, ToleranceZeroEndsAtTheRoundOffFloor) {
   const SmallScene s = small_scenes()[2];
   PathEnergy e = make_energy(s.scene, s.steps);
   for (Backend backend : {Backend::kDfp, Backend::kLbfgs}) {
@@ -356,9 +359,11 @@ TEST(QuasiNewtonSolve, ToleranceZeroEndsInALineSearchFailure) {
     o.threads = 1;
     VectorXd x = e.linear_interpolation();
     const SolverSummary r = solve(e, o, x);
-    EXPECT_EQ(r.status, Status::kLineSearchFailed) << r.message;
-    EXPECT_NE(r.message.find("line search failed"), std::string::npos) << r.message;
-    EXPECT_LT(r.gradient_norm, 1e-5 * r.initial_gradient_norm);
+    ASSERT_TRUE(r.status == Status::kLineSearchFailed || r.status == Status::kStalled) << r.message;
+    EXPECT_NE(r.message.find(r.status == Status::kStalled ? "round-off" : "line search failed"), std::string::npos)
+        << r.message;
+    EXPECT_LT(r.iterations, o.max_iterations);
+    EXPECT_LT(r.gradient_norm, 1e-10 * r.initial_gradient_norm);
     std::printf("%s to tolerance 0: %s\n", to_string(backend).c_str(), r.message.c_str());
   }
 }
