@@ -271,13 +271,7 @@ class BadInputTest : public shellnewton::test_support::CliFixture {
   /// the earlier output untouched.
   void expect_bad_input(const std::vector<std::string>& args, const std::vector<std::string>& mentions) {
     SCOPED_TRACE(::testing::PrintToString(args));
-    const Result result = run(args);
-    EXPECT_EQ(result.status, 1) << result.err;
-    EXPECT_EQ(result.out, "");
-    EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
-    EXPECT_EQ(result.err.rfind("shellnewton: ", 0), 0u) << result.err;
-    for (const std::string& mention : mentions)
-      EXPECT_NE(result.err.find(mention), std::string::npos) << "'" << mention << "' not in: " << result.err;
+    expect_bad_input_result(run(args), mentions);
     EXPECT_EQ(snapshot(), earlier_);
     ++cases_;
   }

@@ -40,11 +40,7 @@ class CascadeCliTest : public shellnewton::test_support::CliFixture {
 
   /// Bad input: status 1, one line naming every `mention`, and `out` not created.
   static void check_bad_input(const Result& result, const fs::path& out, const std::vector<std::string>& mentions) {
-    EXPECT_EQ(result.status, 1) << result.err;
-    EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
-    EXPECT_EQ(result.err.rfind("shellnewton: ", 0), 0u) << result.err;
-    for (const std::string& mention : mentions)
-      EXPECT_NE(result.err.find(mention), std::string::npos) << "'" << mention << "' not in: " << result.err;
+    expect_bad_input_result(result, mentions);
     EXPECT_FALSE(fs::exists(out)) << "bad input wrote " << out;
   }
 

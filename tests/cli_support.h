@@ -6,6 +6,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -40,6 +41,19 @@ inline void write_file(const fs::path& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
   out << text;
   ASSERT_TRUE(out.good()) << path;
+}
+
+/// Bad input as the command line reports it: exit status 1, nothing on
+/// stdout, and on stderr exactly one line "shellnewton: <reason>" naming
+/// every entry of `mentions`.
+inline void expect_bad_input_result(const Result& result, const std::vector<std::string>& mentions) {
+  EXPECT_EQ(result.status, 1) << result.err;
+  EXPECT_EQ(result.out, "");
+  EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
+  EXPECT_TRUE(!result.err.empty() && result.err.back() == '\n') << result.err;
+  EXPECT_EQ(result.err.rfind("shellnewton: ", 0), 0u) << result.err;
+  for (const std::string& mention : mentions)
+    EXPECT_NE(result.err.find(mention), std::string::npos) << "'" << mention << "' not in: " << result.err;
 }
 
 /// A fixture with a fresh folder per test (unique per process too: CTest runs

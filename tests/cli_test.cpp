@@ -85,12 +85,7 @@ class CliTest : public shellnewton::test_support::CliFixture {
     check_bad_input(run(args), mention);
   }
   static void check_bad_input(const Result& result, const std::string& mention) {
-    EXPECT_EQ(result.status, 1) << result.err;
-    EXPECT_EQ(result.out, "");
-    EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
-    EXPECT_FALSE(result.err.empty() || result.err.back() != '\n') << result.err;
-    EXPECT_EQ(result.err.rfind("shellnewton: ", 0), 0u) << result.err;
-    EXPECT_NE(result.err.find(mention), std::string::npos) << "'" << mention << "' not in: " << result.err;
+    expect_bad_input_result(result, {mention});
   }
 
 };

@@ -26,12 +26,7 @@ class DecimateCliTest : public shellnewton::test_support::CliFixture {
  protected:
   std::string out() const { return (dir_ / "levels").string(); }
   void expect_bad_input(const std::vector<std::string>& args, const std::string& mentions) const {
-    const Result result = run(args);
-    EXPECT_EQ(result.status, 1) << result.err;
-    EXPECT_EQ(result.out, "");
-    EXPECT_EQ(result.err.rfind("shellnewton: ", 0), 0u) << result.err;
-    EXPECT_NE(result.err.find(mentions), std::string::npos) << result.err;
-    EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
+    expect_bad_input_result(run(args), {mentions});
     EXPECT_FALSE(fs::exists(out())) << "nothing may be written on bad input";
   }
 };

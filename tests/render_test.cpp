@@ -74,11 +74,7 @@ class RenderTest : public shellnewton::test_support::CliFixture {
 
   /// Exit status 1, one line "shellnewton: ..." naming every word of `mentions`, no PNG written.
   void expect_bad_input(const Result& result, const std::vector<std::string>& mentions, const fs::path& out) const {
-    EXPECT_EQ(result.status, 1) << result.err;
-    EXPECT_TRUE(result.out.empty()) << result.out;
-    EXPECT_EQ(result.err.rfind("shellnewton: ", 0), 0u) << result.err;
-    EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
-    for (const std::string& word : mentions) EXPECT_NE(result.err.find(word), std::string::npos) << result.err;
+    expect_bad_input_result(result, mentions);
     if (!fs::is_directory(out)) return;
     for (const auto& entry : fs::directory_iterator(out)) EXPECT_NE(entry.path().extension(), ".png") << entry;
   }

@@ -138,12 +138,7 @@ class SolveCliTest : public shellnewton::test_support::CliFixture {
 
   /// Bad input: status 1, nothing on stdout, one line on stderr that names every `mention`.
   static void check_bad_input(const Result& result, const std::vector<std::string>& mentions) {
-    EXPECT_EQ(result.status, 1) << result.err;
-    EXPECT_EQ(result.out, "");
-    EXPECT_EQ(std::count(result.err.begin(), result.err.end(), '\n'), 1) << result.err;
-    EXPECT_EQ(result.err.rfind("shellnewton: ", 0), 0u) << result.err;
-    for (const std::string& mention : mentions)
-      EXPECT_NE(result.err.find(mention), std::string::npos) << "'" << mention << "' not in: " << result.err;
+    expect_bad_input_result(result, mentions);
   }
 
   /// Runs a long solve into `out`, sends `signal_number` after iteration 0, and
