@@ -151,17 +151,19 @@ CascadeLevels same_mesh_twice(const Scene& scene) {
   return levels;
 }
 
-double tight_tolerance(const Scene& scene, int steps) {
+// K steps, one thread, to kRelativeTolerance of the linear interpolation's gradient.
+CascadeOptions tight_cascade_options(const Scene& scene, int steps) {
   const PathEnergy e = make_energy(scene, steps);
-  return kRelativeTolerance * gradient_norm(e, e.linear_interpolation());
+  CascadeOptions o;
+  o.steps = steps;
+  o.base = one_thread();
+  o.base.gradient_tolerance = kRelativeTolerance * gradient_norm(e, e.linear_interpolation());
+  return o;
 }
 
 TEST(SolveCascade, OneLevelIsOneSolve) {
   const PinnedPlate plate;
-  CascadeOptions o;
-  o.steps = 4;
-  o.base = one_thread();
-  o.base.gradient_tolerance = tight_tolerance(plate.scene, 4);
+  const CascadeOptions o = tight_cascade_options(plate.scene, 4);
   const CascadeResult r = solve_cascade(single_level(plate.scene.topology, plate.scene.start, plate.scene.end,
                                                      plate.scene.fixed),
                                         kMaterial, o);
@@ -179,10 +181,7 @@ TEST(SolveCascade, OneLevelIsOneSolve) {
 
 TEST(SolveCascade, TwoLevelsDoubleKAndReachTheSingleLevelMinimum) {
   const PinnedPlate plate;
-  CascadeOptions o;
-  o.steps = 8;
-  o.base = one_thread();
-  o.base.gradient_tolerance = tight_tolerance(plate.scene, 8);
+  CascadeOptions o = tight_cascade_options(plate.scene, 8);
   o.backends = {Backend::kLbfgs, Backend::kNewton};
   std::vector<CascadeStage> stages;
   o.on_stage = [&stages](const CascadeStage& s) { stages.push_back(s); };
