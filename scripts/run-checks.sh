@@ -22,7 +22,11 @@ root="$SHELLNEWTON_ROOT"
 # suppressions file lists what LeakSanitizer reports inside them.
 if wants sanitize; then
 SHELLNEWTON_BUILD_DIR="$root/build-sanitize"
-configure_and_build -DSHELLNEWTON_SANITIZE=ON -DSHELLNEWTON_BUILD_BENCH=OFF
+# -O1 with assertions on (Eigen's bounds checks too): at -O3 the instrumented
+# Eigen kernels took over 30 minutes to compile; -O1 builds in about twice
+# the time of the Release build.
+configure_and_build -DSHELLNEWTON_SANITIZE=ON -DSHELLNEWTON_BUILD_BENCH=OFF \
+  -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-O1
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"
 export LSAN_OPTIONS="suppressions=$root/tests/sanitizers/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
