@@ -133,6 +133,34 @@ TEST_P(BackendInterface, LimitAndCallbackStopWithTheIterate) {
   }
 }
 
+// The iterate observer sees every record of the history, before the
+// progress callback, with the iterate it is about: E there is the record's
+// E, and the last iterate is the one returned.
+TEST_P(BackendInterface, IterateObserverSeesEveryIterate) {
+  SolverOptions o = options();
+  o.max_iterations = 4;
+  std::vector<IterationRecord> seen;
+  std::vector<VectorXd> iterates;
+  long progress_calls = 0;
+  o.iterate_observer = [&](const IterationRecord& r, const VectorXd& x) {
+    EXPECT_EQ(static_cast<long>(seen.size()), progress_calls) << "observer after the progress callback";
+    seen.push_back(r);
+    iterates.push_back(x);
+  };
+  o.progress = [&progress_calls](const IterationRecord&) { return ++progress_calls > 0; };
+  VectorXd x = start_;
+  const SolverSummary s = solve(energy_, o, x);
+  EXPECT_TRUE(saw_the_history(seen, s));
+  ASSERT_FALSE(iterates.empty());
+  EXPECT_EQ(iterates.front(), start_);
+  EXPECT_EQ(iterates.back(), x);
+  for (std::size_t k = 0; k < iterates.size(); ++k) {
+    ASSERT_EQ(iterates[k].size(), start_.size());
+    EXPECT_NEAR(energy_.energy(iterates[k]), seen[k].path_energy, 1e-12 * std::abs(seen[k].path_energy))
+        << "record " << k;
+  }
+}
+
 // An exception thrown by the progress callback reaches the caller of
 // solve(), as it left the callback, whatever solver library runs in between
 // (Ipopt and KINSOL call it from their C++ and C frames), at the start and

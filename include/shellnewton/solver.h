@@ -95,6 +95,12 @@ struct SolverOptions {
   /// the solve with status kInterrupted. An exception it throws ends the
   /// solve and reaches the caller of solve(), with every backend.
   std::function<bool(const IterationRecord&)> progress;
+  /// Called after every iteration (and at the start), before `progress`,
+  /// with the record and the iterate x it is about (the unknowns of E;
+  /// PathEnergy::shells gives the shells): for benchmarks that measure the
+  /// distance to a reference minimiser along a run. Not called for the
+  /// two-step problems of temporal refinement (refine_in_time).
+  std::function<void(const IterationRecord&, const Eigen::VectorXd& x)> iterate_observer;
 
   // Every backend (src/solvers/second_order_check.h, saddle_escape.h, monitor.h).
   /// At a stationary end point (‖∇E‖ <= tolerance) verify from the exact

@@ -58,6 +58,8 @@ std::vector<Vertices> halve_steps(const Topology& topology, const std::vector<Ve
 
   // The progress callback is the caller's: one call at a time, and a stop
   // asked by one problem stops them all.
+  // Their unknowns are not the caller's path's (SolverOptions::iterate_observer).
+  each.iterate_observer = nullptr;
   std::mutex progress_lock;
   std::atomic<bool> stop{false};
   each.progress = [&](const IterationRecord& record) {

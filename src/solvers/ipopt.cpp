@@ -265,7 +265,7 @@ class PathProblem : public Ipopt::TNLP {
     SHELLNEWTON_CHECK(std::isfinite(at.energy));  // Ipopt accepts only points where eval_f succeeded
     recorded_energy_ = at.energy;
     recorded_gradient_norm_ = at.gradient.norm();
-    if (!monitor_.record(iteration, recorded_energy_, recorded_gradient_norm_, step, regularization)) {
+    if (!monitor_.record(iteration, iterate_, recorded_energy_, recorded_gradient_norm_, step, regularization)) {
       stop_ = Stop::kInterrupted;
       return false;
     }

@@ -209,7 +209,7 @@ void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eige
   energy_rises_ += energy > energy_ + kEnergyRoundOff * std::abs(energy_);
   energy_ = energy;
   gradient_norm_ = grad.norm();
-  if (!monitor_.record(++iteration_, energy_, gradient_norm_, step, shift_))
+  if (!monitor_.record(++iteration_, iterate_, energy_, gradient_norm_, step, shift_))
     stop_ = Stop::kInterrupted;
   else if (gradient_norm_ <= monitor_.tolerance())
     stop_ = Stop::kConverged;
@@ -387,7 +387,7 @@ void KinsolMinimizer::run() {
   if (!std::isfinite(energy_)) throw InputError("the start path has a collapsed triangle (E = +inf)");
   gradient_norm_ = grad.norm();
   iterate_ = x_;
-  if (!monitor_.record(0, energy_, gradient_norm_, 0.0))
+  if (!monitor_.record(0, iterate_, energy_, gradient_norm_, 0.0))
     return monitor_.finish(Status::kInterrupted, "interrupted at the start", energy_, gradient_norm_);
   if (gradient_norm_ <= monitor_.tolerance()) return finish_stationary();
   if (options_.max_iterations == 0)

@@ -99,8 +99,8 @@ double SolveMonitor::projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMa
   return value;
 }
 
-bool SolveMonitor::record(int iteration, double path_energy, double gradient_norm, double step_length,
-                          double regularization) {
+bool SolveMonitor::record(int iteration, const Eigen::VectorXd& x, double path_energy, double gradient_norm,
+                          double step_length, double regularization) {
   if (restarted_ && iteration == 0) return stop_message_.empty();  // the escape's record is this start
   iteration += iteration_offset_;
   summary_.iterations = iteration;
@@ -116,13 +116,15 @@ bool SolveMonitor::record(int iteration, double path_energy, double gradient_nor
                                summary_.energy_evaluations,
                                summary_.gradient_evaluations};
   summary_.history.push_back(record);
+  if (options_.iterate_observer) options_.iterate_observer(record, x);
   if (options_.progress && !options_.progress(record)) return false;
   return !should_stop(record);
 }
 
-bool SolveMonitor::record_saddle_escape(double path_energy, double gradient_norm, double step_length) {
+bool SolveMonitor::record_saddle_escape(const Eigen::VectorXd& x, double path_energy, double gradient_norm,
+                                        double step_length) {
   restarted_ = false;
-  const bool go_on = record(summary_.iterations + 1 - iteration_offset_, path_energy, gradient_norm, step_length);
+  const bool go_on = record(summary_.iterations + 1 - iteration_offset_, x, path_energy, gradient_norm, step_length);
   summary_.history.back().saddle_escape = true;
   iteration_offset_ = summary_.iterations;
   restarted_ = true;

@@ -47,11 +47,12 @@ class SolveMonitor {
   /// and message of the cause in its place. After a saddle escape the
   /// backend's iterations follow on the escape's, whose record stands for the
   /// backend's start (iteration 0 is not recorded again).
-  bool record(int iteration, double path_energy, double gradient_norm, double step_length,
+  /// `x` is the iterate the record is about (SolverOptions::iterate_observer).
+  bool record(int iteration, const Eigen::VectorXd& x, double path_energy, double gradient_norm, double step_length,
               double regularization = 0.0);
   /// Records a step along negative curvature from a saddle (its length
-  /// `step_length`); the backend's next run continues the numbering.
-  bool record_saddle_escape(double path_energy, double gradient_norm, double step_length);
+  /// `step_length`) to `x`; the backend's next run continues the numbering.
+  bool record_saddle_escape(const Eigen::VectorXd& x, double path_energy, double gradient_norm, double step_length);
 
   /// Fills the summary's end state.
   void finish(Status status, std::string message, double path_energy, double gradient_norm);

@@ -95,7 +95,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   double energy = monitor.gradient(x, grad);
   if (!std::isfinite(energy)) throw InputError("the start path has a collapsed triangle (E = +inf)");
   double gradient_norm = grad.norm();
-  if (!monitor.record(0, energy, gradient_norm, 0.0))
+  if (!monitor.record(0, x, energy, gradient_norm, 0.0))
     return monitor.finish(Status::kInterrupted, "interrupted at the start", energy, gradient_norm);
 
   Eigen::SparseMatrix<double> hessian;
@@ -225,7 +225,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     shift_decrease = std::min(0.25, grad.norm() / gradient_norm);
     forcing = next_forcing(forcing, grad.norm() / gradient_norm);
     gradient_norm = grad.norm();
-    if (!monitor.record(iteration, energy, gradient_norm, step, shift))
+    if (!monitor.record(iteration, x, energy, gradient_norm, step, shift))
       return monitor.finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration), energy,
                             gradient_norm);
     if (!exact && step == 1.0 && gradient_norm <= retry_below) {

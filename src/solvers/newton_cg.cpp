@@ -55,7 +55,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
   Eigen::VectorXd grad;
   double energy = monitor.gradient(x, grad), gradient_norm = grad.norm();
   if (!std::isfinite(energy)) throw InputError("the start path has a collapsed triangle (E = +inf)");
-  if (!monitor.record(0, energy, gradient_norm, 0.0)) {
+  if (!monitor.record(0, x, energy, gradient_norm, 0.0)) {
     monitor.finish(Status::kInterrupted, "interrupted at the start", energy, gradient_norm);
     return;
   }
@@ -134,7 +134,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
                                 format(monitor.tolerance()) + ")",
                             energy, gradient_norm);
     }
-    if (!monitor.record(iteration, energy, gradient_norm, used_radius))
+    if (!monitor.record(iteration, x, energy, gradient_norm, used_radius))
       return monitor.finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration), energy,
                             gradient_norm);
   }

@@ -270,7 +270,7 @@ void minimize_with(SolveMonitor& monitor, const SolverOptions& options, VectorXd
   control.line_search.energy_slack = kEnergySlack;
   control.record = [&](int iteration, double value, double gradient_norm, double step) {
     monitor.summary().skipped_updates = inverse_hessian.skipped_updates();
-    return monitor.record(iteration, value, gradient_norm, step);
+    return monitor.record(iteration, x, value, gradient_norm, step);
   };
   const QuasiNewtonResult result = minimize_quasi_newton(objective, inverse_hessian, control, x);
   monitor.summary().skipped_updates = inverse_hessian.skipped_updates();

@@ -102,7 +102,7 @@ void minimize_checked(SolveMonitor& monitor, Minimizer minimize, const SolverOpt
     ++summary.saddle_escapes;
     Eigen::VectorXd grad;
     energy = monitor.gradient(x, grad);
-    if (!monitor.record_saddle_escape(energy, grad.norm(), step)) {
+    if (!monitor.record_saddle_escape(x, energy, grad.norm(), step)) {
       monitor.finish(Status::kInterrupted, "interrupted after the saddle escape in iteration " +
                                                std::to_string(summary.iterations), energy, grad.norm());
       return;
