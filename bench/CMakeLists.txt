@@ -14,8 +14,7 @@ target_compile_definitions(bench_backends PRIVATE SHELLNEWTON_DATA_DIR="${PROJEC
 target_link_libraries(bench_backends PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
 add_executable(bench_quasi_newton bench_quasi_newton.cpp)
 target_compile_options(bench_quasi_newton PRIVATE ${SHELLNEWTON_WARNINGS})
-target_compile_definitions(bench_quasi_newton PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
-                                                      SHELLNEWTON_BENCH_RESULTS="${PROJECT_SOURCE_DIR}/bench/results")
+target_compile_definitions(bench_quasi_newton PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 target_link_libraries(bench_quasi_newton PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
 add_executable(bench_ldlt bench_ldlt.cpp)
 target_compile_options(bench_ldlt PRIVATE ${SHELLNEWTON_WARNINGS})

@@ -4,12 +4,15 @@
 // at a wall-clock limit (through the progress callback: status
 // "interrupted" then says where it stood). The runs go concurrently, one
 // thread each (--concurrent 0: one after the other on --threads threads).
-// Newton's figures are read from bench_newton.json for the comparison table.
+// newton, in the default methods, runs in the same program to the same
+// criterion, so that its row is measured with the others.
 // Writes bench_quasi_newton.json, a table as bench_quasi_newton.csv and the
 // thinned-out histories as bench_quasi_newton_history.csv.
 //
-//   bench_quasi_newton [--data DIR] [--out DIR] [--newton FILE] [--minutes M] [--steps K]
-//                      [--methods dfp,lbfgs] [--memory 0 | m1,m2,...] [--threads N] [--concurrent 1]
+//   bench_quasi_newton [--data DIR] [--out DIR] [--minutes M] [--steps K]
+//                      [--methods dfp,lbfgs,newton] [--memory 0 | m1,m2,...] [--threads N] [--concurrent 1]
+//
+// --memory applies to dfp and lbfgs (one run per value); the other methods run once.
 
 #include <cstdio>
 #include <fstream>
@@ -32,7 +35,7 @@ struct Run {
   SolverSummary summary;
 };
 
-// The figures of a run (or of Newton's, from its own benchmark) for the table.
+// The figures of a run for the table.
 nlohmann::json figures(const std::string& method, int memory, const SolverSummary& s, int history_stride) {
   const long energy_only = s.energy_evaluations - s.gradient_evaluations;
   const double iterations = std::max(s.iterations, 1);
@@ -71,10 +74,9 @@ int main(int argc, char** argv) {
   auto given = bench::parse_options(argc, argv,
                                     {{"data", SHELLNEWTON_DATA_DIR},
                                      {"out", "."},
-                                     {"newton", SHELLNEWTON_BENCH_RESULTS "/bench_newton.json"},
                                      {"minutes", "30"},
                                      {"steps", "8"},
-                                     {"methods", "dfp,lbfgs"},
+                                     {"methods", "dfp,lbfgs,newton"},
                                      {"memory", "0"},
                                      {"threads", "1"},
                                      {"concurrent", "1"}});
@@ -83,8 +85,14 @@ int main(int argc, char** argv) {
   const int steps = std::stoi(given["steps"]), threads = std::stoi(given["threads"]);
 
   std::vector<Run> runs;
-  for (const std::string& method : bench::split(given["methods"]))
-    for (const std::string& memory : bench::split(given["memory"])) runs.push_back({backend_from_string(method), std::stoi(memory), {}});
+  for (const std::string& method : bench::split(given["methods"])) {
+    const Backend backend = backend_from_string(method);
+    if (backend != Backend::kDfp && backend != Backend::kLbfgs) {
+      runs.push_back({backend, 0, {}});
+      continue;
+    }
+    for (const std::string& memory : bench::split(given["memory"])) runs.push_back({backend, std::stoi(memory), {}});
+  }
 
   auto run = [&](Run& r) {
     PathEnergy path = bench::fixed_base_finger(data, steps);
@@ -116,14 +124,11 @@ int main(int argc, char** argv) {
 
   nlohmann::json table = nlohmann::json::array();
   for (const Run& r : runs) table.push_back(figures(to_string(r.backend), r.memory, r.summary, 100));
-  nlohmann::json newton;
-  if (std::ifstream in(given["newton"]); in) in >> newton;
   nlohmann::json j = {{"scene", "finger, fixed base, K = " + std::to_string(steps) + ", eta = 1e-4, linear interpolation"},
                       {"threads_per_run", threads},
                       {"concurrent", given["concurrent"] == "1"},
                       {"cap_minutes", std::stod(given["minutes"])},
-                      {"runs", table},
-                      {"newton", newton}};
+                      {"runs", table}};
 
   std::ofstream csv(out + "/bench_quasi_newton.csv"), history(out + "/bench_quasi_newton_history.csv");
   csv << "method,memory,status,iterations,energy_only_evaluations,gradient_evaluations,seconds_per_iteration,"
@@ -148,13 +153,6 @@ int main(int argc, char** argv) {
       for (const auto& value : h) history << ',' << value;
       history << '\n';
     }
-  }
-  if (!newton.is_null()) {
-    // Newton's own benchmark ran to a tighter tolerance; the row gives its figures at the paper's criterion.
-    const long iterations = newton["paper_criterion_iteration"];
-    const double seconds = newton["paper_criterion_seconds"];
-    row("newton", 0, "converged", iterations, -1, -1, seconds / std::max(iterations, 1L), seconds,
-        newton["paper_gradient_tolerance"], newton["paper_gradient_tolerance"], newton["path_energy"]);
   }
   std::ofstream(out + "/bench_quasi_newton.json") << j.dump(1) << '\n';
   std::printf("wrote %s/bench_quasi_newton.{json,csv} and bench_quasi_newton_history.csv\n", out.c_str());
