@@ -134,15 +134,21 @@ target_link_libraries(shellnewton_lib
           nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus ${CMAKE_DL_LIBS})
 target_link_libraries(shellnewton_lib PRIVATE shellnewton::mumps)
 
+# The settings of `shellnewton solve` (scene files, the cascade's settings),
+# shared by the command-line tool and bench_work_precision, which reads
+# scenes as the tool does.
+add_library(shellnewton_cli_settings OBJECT src/cli/command.cpp src/cli/scene.cpp src/cli/cascade_settings.cpp)
+target_compile_options(shellnewton_cli_settings PRIVATE ${SHELLNEWTON_WARNINGS})
+target_include_directories(shellnewton_cli_settings PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(shellnewton_cli_settings PUBLIC shellnewton_lib CLI11::CLI11 nlohmann_json::nlohmann_json
+                                                      tomlplusplus::tomlplusplus)
+
 # The command-line tool.
-add_executable(shellnewton_cli src/cli/main.cpp src/cli/command.cpp src/cli/energy_commands.cpp
-                               src/cli/scene.cpp src/cli/solve_command.cpp src/cli/render_command.cpp
-                               src/cli/guarded_solve.cpp src/cli/decimate_command.cpp src/cli/cascade_settings.cpp)
+add_executable(shellnewton_cli src/cli/main.cpp src/cli/energy_commands.cpp src/cli/solve_command.cpp
+                               src/cli/render_command.cpp src/cli/guarded_solve.cpp src/cli/decimate_command.cpp)
 set_target_properties(shellnewton_cli PROPERTIES OUTPUT_NAME shellnewton)
 target_compile_options(shellnewton_cli PRIVATE ${SHELLNEWTON_WARNINGS})
-target_include_directories(shellnewton_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(shellnewton_cli PRIVATE shellnewton_lib CLI11::CLI11 nlohmann_json::nlohmann_json
-                                              tomlplusplus::tomlplusplus)
+target_link_libraries(shellnewton_cli PRIVATE shellnewton_cli_settings)
 # shellnewton render draws with src/cli/render.py: installed in share/shellnewton,
 # copied beside the executable's share/shellnewton in the build tree.
 set(SHELLNEWTON_PYTHON "/usr/bin/python3" CACHE FILEPATH "python3 with numpy and matplotlib, for shellnewton render")

@@ -33,6 +33,9 @@ target_link_libraries(bench_cascade PRIVATE shellnewton_lib nlohmann_json::nlohm
 add_executable(bench_scale bench_scale.cpp)
 target_compile_options(bench_scale PRIVATE ${SHELLNEWTON_WARNINGS})
 target_link_libraries(bench_scale PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
+add_executable(bench_work_precision bench_work_precision.cpp)
+target_compile_options(bench_work_precision PRIVATE ${SHELLNEWTON_WARNINGS})
+target_link_libraries(bench_work_precision PRIVATE shellnewton_cli_settings)
 add_executable(make_icosphere make_icosphere.cpp)
 target_compile_options(make_icosphere PRIVATE ${SHELLNEWTON_WARNINGS})
 target_link_libraries(make_icosphere PRIVATE shellnewton_lib)
@@ -40,3 +43,13 @@ add_executable(bench_factor_size bench_factor_size.cpp)
 target_compile_options(bench_factor_size PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(bench_factor_size PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(bench_factor_size PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
+
+# The benchmark suite's quick mode (bench/run_suite.py --quick, at most 3
+# minutes): CI runs it (ctest -L suite) so that the driver cannot rot; it
+# fails when a benchmark fails to run or writes malformed output, never on times.
+if(SHELLNEWTON_BUILD_TESTS)
+  add_test(NAME bench_suite_quick
+           COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/bench/run_suite.py --quick --threads 1
+                   --build-dir ${CMAKE_BINARY_DIR})
+  set_tests_properties(bench_suite_quick PROPERTIES LABELS suite TIMEOUT 600)
+endif()
