@@ -7,11 +7,13 @@
 // file as `shellnewton solve` does and runs the cascade driver, so that
 // `--levels auto` is the CLI's cascade; the clock includes decimation,
 // prolongation and temporal refinement, and errors are recorded on the finest
-// level only (a coarse path is no point of the fine problem).
+// level only (a coarse path is no point of the fine problem; when the budget
+// ends temporal refinement, final_steps < steps and the final errors are null).
 //
 //   bench_work_precision --scene S.toml [--backend newton] [--levels 1|auto|L] [--steps 0 (the scene's)]
 //                        [--gtol -1] [--paper-factor 1] [--max-iter 100000] [--max-time 60] [--threads 1]
-//                        [--reference DIR] [--write-path DIR] [--out bench/results] [--name NAME]
+//                        [--reference DIR] [--write-path DIR] [--second-order-check 1]
+//                        [--out bench/results] [--name NAME]
 //
 // A negative --gtol stops at paper-factor × the paper's criterion (1: the
 // criterion itself; a run that should go past it for the diagram: 1e-3).
@@ -123,6 +125,8 @@ int run(std::map<std::string, std::string> o) {
       std::stod(o["gtol"]) >= 0 ? std::stod(o["gtol"]) : std::stod(o["paper-factor"]) * paper_tolerance;
   base.max_iterations = std::stoi(o["max-iter"]);
   base.threads = std::stoi(o["threads"]);
+  // 0 for huge paths: the check factorises the Hessian of the whole path (then status stationary).
+  base.second_order_check = o["second-order-check"] != "0";
   const double budget = std::stod(o["max-time"]);
   // The budget covers the whole run (every level and temporal refinement).
   base.progress = [&](const IterationRecord&) { return budget <= 0 || elapsed() < budget; };
@@ -156,16 +160,21 @@ int run(std::map<std::string, std::string> o) {
     totals.add(solved);
     if (on_finest) {
       finest_iterations += solved.iterations;
-      finest_seconds += solved.timings.total;
+      finest_seconds += solved.timings.total - solved.timings.second_order_check;  // the method's own time
     }
     return solved;
   };
   const CascadeResult result = solve_cascade(cascade_levels(std::move(hierarchy)), settings.material, cascade);
   const double wall = elapsed();
-  const Eigen::VectorXd x = finest.unknowns(result.shells);
+  // A budget that ends temporal refinement early leaves a path of fewer steps:
+  // no point of the problem, so no errors (and no path to write).
+  const bool full_path = result.steps == finest.steps();
   if (!o["write-path"].empty()) {
+    if (!full_path)
+      throw InputError("the budget ended the run before the path had K = " + std::to_string(finest.steps()) +
+                       " steps: no path to write to " + o["write-path"]);
     prepare_output_directory(o["write-path"]);
-    write_solve_output(o["write-path"], finest, result.summary, x);
+    write_solve_output(o["write-path"], finest, result.summary, finest.unknowns(result.shells));
   }
 
   rusage usage{};
@@ -177,10 +186,12 @@ int run(std::map<std::string, std::string> o) {
       {"levels_asked", o["levels"]},
       {"levels", level_count},
       {"steps", settings.steps},
+      {"final_steps", result.steps},
       {"vertices", finest.num_vertices()},
       {"unknowns", finest.num_unknowns()},
       {"eta", settings.material.eta},
       {"threads", base.threads},
+      {"second_order_check", base.second_order_check},
       {"max_time", budget},
       {"status", to_string(s.status)},
       {"stopped_by_budget", budget > 0 && wall >= budget && !s.converged()},
@@ -210,8 +221,8 @@ int run(std::map<std::string, std::string> o) {
   record["per_level"] = levels;
   if (reference) {
     record["reference"] = {{"path", o["reference"]}, {"path_energy", reference->energy}, {"size", reference->size}};
-    record["energy_error"] = number_or_null(reference->energy_error(s.path_energy));
-    record["vertex_error"] = number_or_null(reference->vertex_error(result.shells));
+    record["energy_error"] = full_path ? number_or_null(reference->energy_error(s.path_energy)) : nlohmann::json();
+    record["vertex_error"] = full_path ? number_or_null(reference->vertex_error(result.shells)) : nlohmann::json();
   }
   const std::string file = o["out"] + "/" + o["name"] + ".json";
   std::ofstream(file) << record.dump(1) << "\n";
@@ -238,6 +249,7 @@ int main(int argc, char** argv) {
                                        {"threads", "1"},
                                        {"reference", ""},
                                        {"write-path", ""},
+                                       {"second-order-check", "1"},
                                        {"out", "bench/results"},
                                        {"name", "work_precision"}});
   try {

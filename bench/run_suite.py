@@ -88,6 +88,7 @@ class Context:
         self.logs = os.path.join(self.out, "logs")
         self.threads = args.threads
         self.scenes = args.scenes.split(",") if args.scenes else None
+        self.failures = []  # runs that failed, output that is malformed
         self.command_line = "/usr/bin/python3 bench/run_suite.py " + " ".join(sys.argv[1:])
         self.stamp = machine_stamp(self.build, self.threads, "quick" if self.quick else "full")
 
@@ -256,10 +257,14 @@ NO_PATH_FACTOR = ["newton-cg", "dfp", "lbfgs"]
 
 
 class Scene:
-    def __init__(self, path, backends, reference, reference_budget, budget, allowance, steps=0):
+    def __init__(self, path, backends, reference, reference_budget, budget, allowance, steps=0,
+                 second_order_check=True):
         self.path, self.backends, self.reference = path, backends, reference
         self.reference_budget, self.budget, self.allowance = reference_budget, budget, allowance
         self.steps = steps  # 0: the scene's K
+        # False for huge paths: the check at a converged end point factorises
+        # the whole path's Hessian (the sphere: minutes and GB), status stationary.
+        self.second_order_check = second_order_check
 
 
 # The reference's backend, its time budget, each method run's budget and the
@@ -270,7 +275,7 @@ SCENES = {
     "plate": Scene("scenes/plate.toml", BACKENDS, "newton", 90, 12, 8),  # newton: 40 iterations, 61 s shared
     "finger": Scene("scenes/finger.toml", BACKENDS, "newton", 45, 18, 8),
     "cactus": Scene("scenes/cactus.toml", BACKENDS, "newton", 60, 22, 8),
-    "sphere": Scene("scenes/sphere.toml", NO_PATH_FACTOR, "newton-cg", 90, 30, 12),
+    "sphere": Scene("scenes/sphere.toml", NO_PATH_FACTOR, "newton-cg", 90, 30, 20, second_order_check=False),
 }
 # The finger at K = 4: small, and --levels auto makes two levels of it.
 QUICK_SCENES = {"finger": Scene("scenes/finger.toml", ["newton", "lbfgs"], "newton", 20, 8, 8, steps=4)}
@@ -304,6 +309,7 @@ class WorkPrecision(Benchmark):
         runs = []
         for name, scene in self.scenes(ctx).items():
             common = ["--scene", os.path.join(REPO, scene.path), "--steps", str(scene.steps),
+                      "--second-order-check", "1" if scene.second_order_check else "0",
                       "--threads", str(ctx.threads), "--out", ctx.runs_dir]
             # The reference: newton (or newton-cg) with no tolerance, so that it
             # ends at the round-off floor (line search or stall rule) or at the budget.
@@ -337,20 +343,31 @@ class WorkPrecision(Benchmark):
             last = point["seconds"]
             if with_reference and point["finest"]:
                 require(point, {"energy_error": float, "vertex_error": float}, where + " history")
-        if with_reference:
+        require(record, {"final_steps": int}, where)
+        if with_reference and record["final_steps"] == record["steps"]:  # else the budget ended temporal refinement
             require(record, {"energy_error": float, "vertex_error": float}, where)
 
     def collect(self, ctx):
+        # A run that failed or wrote malformed output is a failure of the
+        # suite; the others still make their rows and lines.
         data = {"references": {}, "runs": []}
         for scene, settings in self.scenes(ctx).items():
-            ref = ctx.load_run(f"reference_{scene}.json")
-            self.check(ref, f"reference {scene}", False)
+            try:
+                ref = ctx.load_run(f"reference_{scene}.json")
+                self.check(ref, f"reference {scene}", False)
+            except Malformed as e:
+                ctx.failures.append(f"reference {scene}: malformed output: {e}")
+                continue
             data["references"][scene] = ref
             for backend in settings.backends:
                 for levels in LEVELS:
                     where = f"{scene} {run_label(backend, levels)}"
-                    record = ctx.load_run(f"wp_{scene}_{backend}_{levels}.json")
-                    self.check(record, where, True)
+                    try:
+                        record = ctx.load_run(f"wp_{scene}_{backend}_{levels}.json")
+                        self.check(record, where, True)
+                    except Malformed as e:
+                        ctx.failures.append(f"{where}: malformed output: {e}")
+                        continue
                     record["scene_name"] = scene
                     data["runs"].append(record)
         ctx.write_json("work_precision.json", data)
@@ -383,7 +400,10 @@ class WorkPrecision(Benchmark):
 
     @staticmethod
     def status(record):
-        return "budget" if record.get("stopped_by_budget") else record["status"]
+        status = "budget" if record.get("stopped_by_budget") else record["status"]
+        if record.get("final_steps", record["steps"]) != record["steps"]:
+            status += f" (in temporal refinement, K = {record['final_steps']})"
+        return status
 
     def chart(self, ctx, scene, ref, runs):
         fig, axes = plt.subplots(1, 3, figsize=(17, 5.2), constrained_layout=True)
@@ -447,6 +467,11 @@ class WorkPrecision(Benchmark):
         if any(self.scenes(ctx)[s].backends != BACKENDS for s in refs):
             wp += ["Where a scene has fewer methods: newton, ipopt and kinsol factorise the Hessian of the whole "
                    "path, which for the sphere would take several GB (docs/memory.md).", ""]
+        unchecked = [s for s in refs if not self.scenes(ctx)[s].second_order_check]
+        if unchecked:
+            wp += [f"The runs on {', '.join(unchecked)} skip the second-order check at the end "
+                   "(`--no-second-order-check`: it factorises the whole path's Hessian), so a run that meets its "
+                   "tolerance ends `stationary`.", ""]
         for s, r in refs.items():
             if r.get("stopped_by_budget") or r["gradient_norm"] > PAST_CRITERION * r["paper_gradient_tolerance"]:
                 wp += [f"**The reference of {s} is not at the round-off floor** ({self.status(r)}, ‖∇E*‖ = "
@@ -459,7 +484,7 @@ class WorkPrecision(Benchmark):
         counts = [
             "Counts summed over the level solves of a run (temporal refinement's two-step problems not "
             "included); iterations: on the finest level (all levels); s/iteration: the finest level's solver "
-            "time over its iterations; errors at the end of the run, as in section 1. Status `budget`: the "
+            "time (without the end point's second-order check) over its iterations; errors at the end of the run, as in section 1. Status `budget`: the "
             "time budget ended the run. Wall times are from the machine in the stamp above.",
             "",
         ]
@@ -735,7 +760,7 @@ def main():
 
     env = dict(os.environ, OMP_NUM_THREADS=str(ctx.threads), OPENBLAS_NUM_THREADS="1")
     started = time.monotonic()
-    failures, sections = [], []
+    failures, sections = ctx.failures, []
     for benchmark, benchmark_runs in planned:
         for i, run in enumerate(benchmark_runs, 1):
             print(f"[{benchmark.name} {i}/{len(benchmark_runs)}] {run.name} (budget {run.budget:.0f} s) ...",
