@@ -8,7 +8,11 @@
 // algebra, line search), peak memory and peak memory per unknown.
 //
 //   bench_scale [--levels 4,5,6] [--steps 8] [--backends newton-cg,newton] [--gtol 1e-9]
-//               [--threads 2] [--minutes 10] [--out bench/results] [--name bench_scale]
+//               [--threads 2] [--minutes 10] [--second-order-check 1] [--out bench/results] [--name bench_scale]
+//
+// --second-order-check 0 skips the end point's check (status stationary): it
+// factorises the whole path's Hessian, which at level 5 takes longer than the
+// solve and at level 6 passes CHOLMOD's 32-bit limit (status error).
 //
 // Writes OUT/NAME.json and OUT/NAME.csv (plot_scale.py draws the chart).
 
@@ -38,7 +42,7 @@ struct Case {
 };
 
 // Runs one case in this (child) process and returns its record.
-nlohmann::json run_case(const Case& c, double gtol, int threads, double minutes) {
+nlohmann::json run_case(const Case& c, double gtol, int threads, double minutes, bool check) {
   const Mesh unit = bench::icosphere(c.level);
   const Topology topology = build_topology(unit.faces, static_cast<int>(unit.vertices.rows()), "icosphere");
   Material material;
@@ -48,6 +52,7 @@ nlohmann::json run_case(const Case& c, double gtol, int threads, double minutes)
   SolverOptions options;
   options.backend = backend_from_string(c.backend);
   options.gradient_tolerance = gtol;
+  options.second_order_check = check;
   options.threads = threads;
   const auto begin = std::chrono::steady_clock::now();
   options.progress = [&](const IterationRecord&) {
@@ -64,7 +69,7 @@ nlohmann::json run_case(const Case& c, double gtol, int threads, double minutes)
 }
 
 // Forks, runs the case in the child and returns its record with the child's peak memory.
-nlohmann::json run_isolated(const Case& c, double gtol, int threads, double minutes) {
+nlohmann::json run_isolated(const Case& c, double gtol, int threads, double minutes, bool check) {
   int channel[2];
   if (pipe(channel) != 0) throw InternalError("pipe failed");
   const pid_t child = fork();
@@ -73,7 +78,7 @@ nlohmann::json run_isolated(const Case& c, double gtol, int threads, double minu
     close(channel[0]);
     std::string text;
     try {
-      text = run_case(c, gtol, threads, minutes).dump();
+      text = run_case(c, gtol, threads, minutes, check).dump();
     } catch (const std::exception& e) {
       text = nlohmann::json{{"status", "error"}, {"message", e.what()}}.dump();
     }
@@ -116,6 +121,7 @@ int main(int argc, char** argv) {
                                  {"gtol", "1e-9"},
                                  {"threads", "2"},
                                  {"minutes", "10"},
+                                 {"second-order-check", "1"},
                                  {"out", "bench/results"},
                                  {"name", "bench_scale"}});
   const double gtol = std::stod(o["gtol"]), minutes = std::stod(o["minutes"]);
@@ -128,7 +134,7 @@ int main(int argc, char** argv) {
     for (const std::string& steps : bench::split(o["steps"]))
       for (const std::string& backend : bench::split(o["backends"])) {
         const Case c{std::stoi(level), std::stoi(steps), backend};
-        nlohmann::json r = run_isolated(c, gtol, threads, minutes);
+        nlohmann::json r = run_isolated(c, gtol, threads, minutes, o["second-order-check"] != "0");
         const auto number = [&r](const char* key) { return r.contains(key) ? r[key].get<double>() : -1.0; };
         const auto timing = [&r](const char* key) {
           return r.contains("timings") && r["timings"].contains(key) ? r["timings"][key].get<double>() : -1.0;

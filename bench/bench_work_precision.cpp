@@ -142,6 +142,11 @@ int run(std::map<std::string, std::string> o) {
   double paper_criterion_seconds = -1.0;
   cascade.level_solver = [&](PathEnergy& level, const SolverOptions& level_options, Eigen::VectorXd& y) {
     SolverOptions observed = level_options;
+    // An iteration that meets the tolerance as the budget passes converges
+    // (the backends test the tolerance after the progress callback).
+    observed.progress = [&, tolerance = level_options.gradient_tolerance](const IterationRecord& r) {
+      return budget <= 0 || elapsed() < budget || r.gradient_norm <= tolerance;
+    };
     const bool on_finest = level.num_vertices() == finest.num_vertices() && level.steps() == finest.steps();
     const int index = solves++;
     observed.iterate_observer = [&, on_finest, index](const IterationRecord& r, const Eigen::VectorXd& x) {
@@ -194,7 +199,8 @@ int run(std::map<std::string, std::string> o) {
       {"second_order_check", base.second_order_check},
       {"max_time", budget},
       {"status", to_string(s.status)},
-      {"stopped_by_budget", budget > 0 && wall >= budget && !s.converged()},
+      {"stopped_by_budget", budget > 0 && wall >= budget &&
+                                (s.status == Status::kInterrupted || s.status == Status::kTimeLimit)},
       {"message", s.message},
       {"converged", s.converged()},
       {"path_energy", s.path_energy},

@@ -223,7 +223,9 @@ def fmt(value, digits=3):
         return f"{value:,}".replace(",", " ")
     if value == 0:
         return "0"
-    if abs(value) >= 1e4 or abs(value) < 1e-2:
+    if 1e3 <= abs(value) < 1e6:
+        return f"{value:.0f}"
+    if abs(value) >= 1e6 or abs(value) < 1e-2:
         return f"{value:.{digits - 1}e}"
     return f"{value:.{digits}g}"
 
@@ -274,7 +276,7 @@ SCENES = {
     "hemisphere": Scene("scenes/hemisphere.toml", BACKENDS, "newton", 30, 8, 8),
     "plate": Scene("scenes/plate.toml", BACKENDS, "newton", 90, 12, 8),  # newton: 40 iterations, 61 s shared
     "finger": Scene("scenes/finger.toml", BACKENDS, "newton", 45, 18, 8),
-    "cactus": Scene("scenes/cactus.toml", BACKENDS, "newton", 60, 22, 8),
+    "cactus": Scene("scenes/cactus.toml", BACKENDS, "newton", 75, 22, 15),  # newton: floor at 48 s shared
     "sphere": Scene("scenes/sphere.toml", NO_PATH_FACTOR, "newton-cg", 90, 30, 20, second_order_check=False),
 }
 # The finger at K = 4: small, and --levels auto makes two levels of it.
@@ -523,6 +525,15 @@ class WorkPrecision(Benchmark):
 # ---------------------------------------------------------------------------
 # 3. Scaling (bench_scale: icospheres r = 2 -> 1, newton-cg, the paper's criterion)
 
+# The icosphere's linear interpolation already meets the paper's criterion
+# (bench_scale at levels 3-5: 0 iterations), so the scaling runs to an
+# absolute tolerance, as bench_scale's own runs (docs/scaling.md), and skip
+# the end-point check, a factorisation of the whole path's Hessian (level 5:
+# 116 s on the shared machine, more than the solve; level 6: past CHOLMOD's
+# 32-bit limit).
+SCALE_GTOL = 1e-9
+
+
 class Scaling(Benchmark):
     name = "scaling"
 
@@ -544,7 +555,8 @@ class Scaling(Benchmark):
     def plan(self, ctx):
         exe = ctx.exe("bench_scale")
         return [Run(f"scale level {level} K {k}",
-                    [exe, "--levels", str(level), "--steps", str(k), "--backends", "newton-cg", "--gtol", "-1",
+                    [exe, "--levels", str(level), "--steps", str(k), "--backends", "newton-cg",
+                     "--gtol", repr(SCALE_GTOL), "--second-order-check", "0",
                      "--threads", str(ctx.threads), "--minutes", repr(cap / 60.0), "--out", ctx.runs_dir,
                      "--name", f"scale_{level}_{k}"], cap, 8, os.path.join(ctx.runs_dir, f"scale_{level}_{k}.json"))
                 for level, k, cap in self.cases(ctx)]
@@ -554,14 +566,19 @@ class Scaling(Benchmark):
         records = []
         for level, k, cap in self.cases(ctx):
             where = f"bench_scale level {level} K {k}"
-            loaded = ctx.load_run(f"scale_{level}_{k}.json")
-            if not isinstance(loaded, list) or len(loaded) != 1:
-                raise Malformed(f"{where}: not one case")
-            r = loaded[0]
-            if r.get("status") in ("crashed", None):
-                raise Malformed(f"{where}: the case crashed")
-            require(r, {"status": str, "vertices": int, "steps": int, "unknowns": int, "iterations": int,
-                        "wall_seconds": float, "cpu_seconds": float, "peak_rss_bytes": float, "timings": dict}, where)
+            try:
+                loaded = ctx.load_run(f"scale_{level}_{k}.json")
+                if not isinstance(loaded, list) or len(loaded) != 1:
+                    raise Malformed(f"{where}: not one case")
+                r = loaded[0]
+                if r.get("status") in ("crashed", "error", None):
+                    raise Malformed(f"{where}: status {r.get('status')}: {r.get('message', '')}")
+                require(r, {"status": str, "vertices": int, "steps": int, "unknowns": int, "iterations": int,
+                            "wall_seconds": float, "cpu_seconds": float, "peak_rss_bytes": float, "timings": dict},
+                        where)
+            except Malformed as e:
+                ctx.failures.append(f"scaling: {e}")
+                continue
             r["in_vertex_sweep"] = k == d["level_steps"]
             r["in_steps_sweep"] = level == d["steps_level"]
             r["cap_seconds"] = cap
@@ -589,6 +606,8 @@ class Scaling(Benchmark):
                       ("peak_rss_bytes", "peak resident memory [MB]", 1e-6, False)]
         vertex_cases = sorted((r for r in records if r["in_vertex_sweep"]), key=lambda r: r["vertices"])
         steps_cases = sorted((r for r in records if r["in_steps_sweep"]), key=lambda r: r["steps"])
+        if not vertex_cases or not steps_cases:
+            return [("Scaling", "No sweep has a case that ran (see the failures above).")]
         sweeps = [("vertices", vertex_cases, f"vertices per shell (K = {vertex_cases[0]['steps']})"),
                   ("steps", steps_cases, f"K ({steps_cases[0]['vertices']} vertices per shell)")]
         fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), constrained_layout=True)
@@ -596,7 +615,7 @@ class Scaling(Benchmark):
         for row, (xkey, cases, xlabel) in enumerate(sweeps):
             for col, (key, label, scale, converged_only) in enumerate(quantities):
                 ax = axes[row][col]
-                use = [r for r in cases if r["status"] == "converged" or not converged_only]
+                use = [r for r in cases if r["status"] in ("converged", "stationary") or not converged_only]
                 x = np.array([r[xkey] for r in use], float)
                 y = np.array([r[key] * scale for r in use], float)
                 ax.loglog(x, y, "o", color="C1", label="newton-cg")
@@ -610,15 +629,21 @@ class Scaling(Benchmark):
                     ax.loglog(grid, np.exp(fit[1]) * grid ** fit[0], "--", color="C1", linewidth=1,
                               label=f"fit: exponent {fit[0]:.2f}")
                 fits.append([xkey, label, None if fit is None else fit[0], len(x)])
-                for axis in (ax.xaxis, ax.yaxis):
+                for axis, values in ((ax.xaxis, x), (ax.yaxis, y)):
                     axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
-                    axis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+                    # Minor ticks labelled only within a decade, where there are no major ones to read.
+                    narrow = len(values) > 0 and values.max() < 10 * values.min()
+                    axis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g") if narrow
+                                             else matplotlib.ticker.NullFormatter())
+                if xkey == "steps":  # few K, each worth reading
+                    ax.xaxis.set_major_locator(matplotlib.ticker.FixedLocator([r["steps"] for r in cases]))
+                    ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
                 ax.tick_params(which="minor", labelsize=7)
                 ax.set_xlabel(xlabel)
                 ax.set_ylabel(label)
                 ax.grid(True, which="both", alpha=0.25)
                 ax.legend(fontsize=8)
-        fig.suptitle("Icosphere paths r = 2 → 1 (η = 1e-4, no fixed vertices), newton-cg to the paper's criterion "
+        fig.suptitle(f"Icosphere paths r = 2 → 1 (η = 1e-4, no fixed vertices), newton-cg to ‖∇E‖ ≤ {SCALE_GTOL:g} "
                      f"({ctx.stamp['threads']} thread(s), load {ctx.stamp['load_average_start']} at start)",
                      fontsize=11)
         png, _ = ctx.save_figure(fig, "scaling")
@@ -627,8 +652,10 @@ class Scaling(Benchmark):
                  fmt(r["peak_rss_bytes"] / 1e6), fmt(r["cap_seconds"])] for r in records]
         text = [
             "bench_scale, one process per case (peak memory from `wait4`), newton-cg from the linear "
-            "interpolation to the paper's criterion, each case capped (then status `interrupted`). Exponents: "
-            "least-squares slopes in log-log over the cases drawn (time to solution: converged cases only).",
+            f"interpolation to ‖∇E‖ ≤ {SCALE_GTOL:g} (the linear interpolation of these spheres already meets "
+            "the paper's criterion), without the end point's second-order check (status `stationary`), each "
+            "case capped (then status `interrupted`). Exponents: least-squares slopes in log-log over the cases "
+            "drawn (time to solution: cases that met the tolerance only).",
             "",
             table(["vertices", "K", "unknowns", "status", "iterations", "s/iteration", "wall s", "CPU s",
                    "peak MB", "cap s"], rows),
