@@ -95,6 +95,7 @@ int run(std::map<std::string, std::string> o) {
   cli::SolveSettings settings;
   settings.scene = o["scene"];
   cli::read_scene(settings, [](const std::string&) { return false; });
+  if (std::stoi(o["steps"]) < 0) throw InputError("--steps " + o["steps"] + ": K must be >= 1 (0: the scene's)");
   if (std::stoi(o["steps"]) > 0) settings.steps = std::stoi(o["steps"]);
   settings.backend = o["backend"];
   settings.auto_levels = o["levels"] == "auto";
