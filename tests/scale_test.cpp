@@ -141,5 +141,35 @@ TEST(SharedShellFactors, BudgetGroupsShellsAndStillPreconditions) {
   EXPECT_LT(iterations[0], iterations[2]);
 }
 
+// A path whose whole-Hessian factor may not take the memory it needs:
+// newton refuses before factorising, and newton-cg (which factorises only
+// shell blocks) ends stationary, its end point not checked, saying why.
+TEST(FactorMemoryLimit, NewtonRefusesAndTheCheckIsSkipped) {
+  const Scene plate = pinned_plate();
+  PathEnergy e = make_energy(plate, 3);
+  const VectorXd start = e.linear_interpolation();
+  SolverOptions o = tight_options(e, start, Backend::kNewton);
+  o.factor_memory_limit = 1000.0;
+  VectorXd x = start;
+  try {
+    solve(e, o, x);
+    ADD_FAILURE() << "newton factorised past its limit";
+  } catch (const InputError& error) {
+    EXPECT_NE(std::string(error.what()).find("GB allowed"), std::string::npos) << error.what();
+  }
+  o.backend = Backend::kNewtonCG;
+  x = start;
+  const SolverSummary limited = solve(e, o, x);
+  EXPECT_EQ(limited.status, Status::kStationary) << limited.message;
+  EXPECT_FALSE(limited.second_order_checked);
+  EXPECT_NE(limited.message.find("not checked for a minimum: the Cholesky factor"), std::string::npos)
+      << limited.message;
+  o.factor_memory_limit = 0.0;  // this machine's memory: checked
+  x = start;
+  const SolverSummary checked = solve(e, o, x);
+  EXPECT_EQ(checked.status, Status::kConverged) << checked.message;
+  EXPECT_TRUE(checked.second_order_checked);
+}
+
 }  // namespace
 }  // namespace shellnewton

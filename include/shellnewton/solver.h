@@ -43,7 +43,7 @@ enum class Status {
   kError,             ///< the backend failed (its message says how)
   kStalled,           ///< neither E (beyond its round-off) nor ‖∇E‖ decreased for SolverOptions::stall_iterations
   kTimeLimit,         ///< SolverOptions::max_time ran out
-  kStationary,        ///< ‖∇E‖ <= the tolerance, not checked for a minimum (SolverOptions::second_order_check off)
+  kStationary,        ///< ‖∇E‖ <= the tolerance, not checked for a minimum (the check is off, or its factor does not fit)
 };
 /// "converged", "max_iterations", "line_search_failed", "saddle", "interrupted", "error", "stalled",
 /// "time_limit", "stationary".
@@ -107,6 +107,11 @@ struct SolverOptions {
   /// Hessian's inertia that it is a minimum (else kSaddle); false skips it
   /// (huge problems) and such an end point is kStationary.
   bool second_order_check = true;
+  /// Bytes that a Cholesky factor of the whole path's Hessian may take
+  /// (newton's, and the second-order check's); 0: this machine's physical
+  /// memory. newton refuses a larger factor with an InputError before
+  /// factorising; the check is then skipped and the end point is kStationary.
+  double factor_memory_limit = 0.0;
   /// At a saddle: at most this many steps along negative curvature, each
   /// followed by the backend again (0: report the saddle).
   int max_saddle_escapes = 3;

@@ -1,6 +1,9 @@
 #include "linalg/sparse_cholesky.h"
 
 #include <cholmod.h>
+#include <unistd.h>
+
+#include <cstdio>
 
 #include <shellnewton/errors.h>
 #include <string>
@@ -139,6 +142,21 @@ Eigen::MatrixXd SparseCholesky::upper_solve(const Eigen::MatrixXd& y) { return i
 
 double SparseCholesky::factor_nonzeros() const { return impl_->common.lnz; }
 double SparseCholesky::flop_count() const { return impl_->common.fl; }
+std::string SparseCholesky::factor_does_not_fit(double limit) const {
+  const bool physical = limit <= 0;
+  if (physical) limit = static_cast<double>(sysconf(_SC_PHYS_PAGES)) * static_cast<double>(sysconf(_SC_PAGE_SIZE));
+  const double bytes = factor_bytes();
+  if (limit <= 0 || bytes <= limit) return {};
+  const auto gigabytes = [](double b) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.3g", b / 1e9);
+    return std::string(text);
+  };
+  const std::string n = std::to_string(impl_->factor->n);
+  return "the Cholesky factor of the " + n + " by " + n + " matrix would take " + gigabytes(bytes) +
+         " GB, more than the " + gigabytes(limit) + (physical ? " GB of this machine" : " GB allowed");
+}
+
 double SparseCholesky::factor_bytes() const {
   const cholmod_factor* L = impl_->factor;
   SHELLNEWTON_CHECK(L != nullptr);

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 #include <memory>
+#include <string>
 
 namespace shellnewton::detail {
 
@@ -45,6 +46,11 @@ class SparseCholesky {
   /// supernodes, padding included), known from the analysis.
   double factor_bytes() const;
   double flop_count() const;       ///< of the last factorisation
+  /// Empty when the analysed factor fits in `limit` bytes (0: this
+  /// machine's physical memory), else why not ("the Cholesky factor of the
+  /// n by n matrix would take … GB, more than the … GB allowed"): a clear
+  /// refusal before the numeric factorisation, not an exhausted machine.
+  std::string factor_does_not_fit(double limit = 0.0) const;
 
  private:
   struct Impl;

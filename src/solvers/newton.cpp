@@ -7,8 +7,6 @@
 // steps by ‖∇E‖ where E no longer resolves them. The design and the
 // measurements behind it: docs/backends.md, "newton".
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -49,14 +47,10 @@ bool factorize_shifted(SolveMonitor& monitor, SparseCholesky& cholesky, const Ei
 
 // The path Hessian's factor grows faster than the path (nested dissection of a
 // surface times time: 1 500 entries per unknown on the 2 562-vertex sphere
-// with K = 8, docs/memory.md); one that cannot fit in the machine's memory is
-// a clear error before any numeric factorisation, not an exhausted machine.
-void check_factor_fits(double factor_bytes) {
-  const double memory = static_cast<double>(sysconf(_SC_PHYS_PAGES)) * static_cast<double>(sysconf(_SC_PAGE_SIZE));
-  if (memory > 0 && factor_bytes > memory)
-    throw InputError("newton: the Cholesky factor of the path Hessian would take " + format(factor_bytes / 1e9) +
-                     " GB, more than the " + format(memory / 1e9) +
-                     " GB of this machine; newton-cg factorises only the shell blocks");
+// with K = 8, docs/memory.md).
+void check_factor_fits(const SparseCholesky& cholesky, double limit) {
+  if (const std::string why = cholesky.factor_does_not_fit(limit); !why.empty())
+    throw InputError("newton: " + why + "; newton-cg factorises only the shell blocks");
 }
 
 // Eisenstat & Walker's forcing term (their choice 2, γ = 0.9, α = 2, with
@@ -135,7 +129,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     double beta = assemble();
     if (iteration == 1) {
       monitor.linear_algebra([&] { cholesky.analyze(hessian); });
-      check_factor_fits(cholesky.factor_bytes());
+      check_factor_fits(cholesky, options.factor_memory_limit);
     }
     Eigen::VectorXd direction;
     // Where a shift ladder goes after its first failure: the rotations' scale

@@ -74,6 +74,11 @@ void minimize_checked(SolveMonitor& monitor, Minimizer minimize, const SolverOpt
       return;
     }
     const SecondOrderCheck check = check_second_order(monitor, x);
+    if (!check.checked) {
+      summary.status = Status::kStationary;
+      summary.message += "; " + check.description;
+      return;
+    }
     summary.second_order_checked = true;
     summary.negative_eigenvalues = check.negative_eigenvalues;
     summary.rigid_modes = check.rigid_modes;

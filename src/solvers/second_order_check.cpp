@@ -7,6 +7,7 @@
 #include <cmath>
 #include <functional>
 #include <random>
+#include <shellnewton/errors.h>
 #include <vector>
 
 #include "linalg/sparse_cholesky.h"
@@ -119,7 +120,14 @@ Eigenpair lowest_eigenpair(const std::function<void(const Eigen::VectorXd&, Eige
 }
 
 SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd& x) {
-  const auto started = std::chrono::steady_clock::now();
+  struct Timed {  // however the check ends
+    SolveMonitor& monitor;
+    std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
+    ~Timed() {
+      monitor.summary().timings.second_order_check +=
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    }
+  } timed{monitor};
   SecondOrderCheck check;
   if (x.size() == 0) {
     check.minimum = true;
@@ -138,11 +146,24 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
   check.shift = negligible_shift(hessian);
   const std::string matrix = "H + " + format(check.shift) + " I over the free unknowns less " +
                              std::to_string(check.rigid_modes) + " rigid modes";
-  check.minimum = gauged.cols() == 0 || [&] {
+  if (gauged.cols() == 0) {
+    check.minimum = true;
+  } else {
     SparseCholesky cholesky;
-    cholesky.analyze(gauged);
-    return cholesky.factorize(gauged, check.shift);
-  }();
+    std::string does_not_fit;
+    try {
+      cholesky.analyze(gauged);
+      does_not_fit = cholesky.factor_does_not_fit(monitor.options().factor_memory_limit);
+    } catch (const InputError& too_large) {  // past CHOLMOD's 32-bit indices, or out of memory
+      does_not_fit = too_large.what();
+    }
+    if (!does_not_fit.empty()) {
+      check.checked = false;
+      check.description = "not checked for a minimum: " + does_not_fit;
+      return check;
+    }
+    check.minimum = cholesky.factorize(gauged, check.shift);
+  }
   if (check.minimum) {
     check.negative_eigenvalues = 0;
     check.description = "a verified minimum: " + matrix + " is positive definite";
@@ -178,8 +199,6 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
                         "; most negative eigenvalue " + format(lowest.value) + " (Lanczos, " +
                         std::to_string(lowest.iterations) + " iterations, residual " + format(lowest.residual) + ")";
   }
-  monitor.summary().timings.second_order_check +=
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return check;
 }
 

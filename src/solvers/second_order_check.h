@@ -33,6 +33,9 @@
 namespace shellnewton::detail {
 
 struct SecondOrderCheck {
+  /// False when the check could not be made: the factor of the gauged
+  /// Hessian would not fit (description says why); nothing else is set.
+  bool checked = true;
   bool minimum = false;
   int negative_eigenvalues = -1;  ///< the index (negative pivots of the gauged H + δI); -1: unknown
   double lowest_eigenvalue = 0.0;  ///< at a saddle: Lanczos' lowest Ritz value of P H P
