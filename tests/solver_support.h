@@ -214,8 +214,9 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 //   does not runs CG on the last factorisation, at most 20 CG iterations per
 //   Hessian; steps in (0, 1], shifts >= 0;
 // - newton-cg: one truncated CG solve per iteration with at least one CG
-//   iteration, at most one Hessian per iteration (none after a rejected
-//   step), at least one block factorisation per interior shell and Hessian,
+//   iteration (two when the exact model was rejected and the projected one
+//   solved instead), at most two Hessians per iteration (none after a
+//   rejected step), at least one block factorisation per interior shell and Hessian,
 //   a trial energy per iteration; the record's step is the radius (> 0), no
 //   Hessian shift;
 // - kinsol: per iteration one Hessian and one Newton system (+1 Hessian: at
@@ -253,9 +254,9 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       break;
     case Backend::kNewtonCG:
       unshifted = true;
-      count("CG solves", s.linear_solves, n, n);
+      count("CG solves", s.linear_solves, n, 2 * n);
       count("CG iterations", s.krylov_iterations, n, kAny);
-      count("Hessians", s.hessian_evaluations, std::min(n, 1L), n);
+      count("Hessians", s.hessian_evaluations, std::min(n, 1L), 2 * n);
       count("factorisations", s.factorizations, s.hessian_evaluations * interior_shells, kAny);
       count("energies", s.energy_evaluations, s.gradient_evaluations + n, kAny);
       break;

@@ -293,6 +293,87 @@ INSTANTIATE_TEST_SUITE_P(Backends, LeavesTheSaddle, ::testing::ValuesIn(backend_
                          [](const ::testing::TestParamInfo<BackendCase>& c) { return c.param.label; });
 
 // ---------------------------------------------------------------------------
+// Snap-through from the linear interpolation (docs/stability.md,
+// "Snap-through"): the cap turned inside out through its fixed rim, from the
+// linear interpolation, whose middle shell is the flat, compressed cap.
+
+struct SnapCase {
+  int steps;
+  double eta;
+};
+
+// newton's verified minimum from the linear interpolation, and `c`'s solve from there.
+struct SnapRun {
+  PathEnergy energy;
+  VectorXd x;
+  SolverSummary newton, summary;
+};
+
+SnapRun snap_through(const BackendCase& c, const SnapCase& snap) {
+  const Scene s = hexagonal_cap(0.5, rim());
+  SnapRun run{make_energy(s, snap.steps, Material{1.0, 1.0, snap.eta}), {}, {}, {}};
+  const VectorXd start = run.energy.linear_interpolation();
+  VectorXd reference = start;
+  run.newton = solve(run.energy, tight_options(run.energy, start), reference);
+  SolverOptions o = c.options(run.energy, start);
+  o.gradient_tolerance = c.relative_tolerance("plate_K3") * gradient_norm(run.energy, start);
+  o.max_iterations = c.max_iterations;
+  run.x = start;
+  char label[96];
+  std::snprintf(label, sizeof label, ", cap snap-through (K = %d, eta = %g) from the linear interpolation", snap.steps,
+                snap.eta);
+  run.summary = solve_and_print(c.label + label, run.energy, o, run.x);
+  return run;
+}
+
+void expect_newtons_minimum(const SnapRun& run) {
+  ASSERT_EQ(run.newton.status, Status::kConverged) << run.newton.message;
+  ASSERT_EQ(run.summary.status, Status::kConverged) << run.summary.message;
+  EXPECT_TRUE(run.summary.second_order_checked);
+  EXPECT_EQ(run.summary.negative_eigenvalues, 0);
+  EXPECT_NEAR(run.summary.path_energy, run.newton.path_energy, 1e-6 * run.newton.path_energy);
+  EXPECT_GT(run.energy.min_edge_normal_sum(run.x), 1.0);  // no edge near a fold
+}
+
+class SnapThrough : public ::testing::TestWithParam<BackendCase> {};
+
+// η = 3e-2 (the snap of the whole cap, K = 2): every backend, kinsol too,
+// ends at newton's minimum.
+TEST_P(SnapThrough, EveryBackendEndsAtNewtonsMinimum) {
+  const SnapRun run = snap_through(GetParam(), {2, kSnapEta});
+  expect_newtons_minimum(run);
+  EXPECT_TRUE(holds_the_end_state(run.summary, run.energy, run.x));
+}
+
+// The thin cap (η = 1e-3, K = 4), the hemisphere in small: the descent
+// methods with second-order models (newton, newton-cg, ipopt) end at
+// newton's minimum (newton-cg did not before it modelled E by the projected
+// Hessian far from the minimiser: it ended at another, E 40 % higher, after
+// 46 iterations); dfp and lbfgs at a verified minimum, that other one; kinsol,
+// drawn to saddles, ends at one and says so, or at a fold.
+TEST_P(SnapThrough, ThinCapEndsAtAVerifiedMinimumOrSaysWhyNot) {
+  const BackendCase& c = GetParam();
+  const SnapRun run = snap_through(c, {4, 1e-3});
+  const SolverSummary& summary = run.summary;
+  if (c.backend == Backend::kNewton || c.backend == Backend::kNewtonCG || c.backend == Backend::kIpopt) {
+    expect_newtons_minimum(run);
+  } else if (c.backend == Backend::kDfp || c.backend == Backend::kLbfgs) {
+    ASSERT_EQ(summary.status, Status::kConverged) << summary.message;
+    EXPECT_EQ(summary.negative_eigenvalues, 0);
+    EXPECT_GT(summary.path_energy, 1.2 * run.newton.path_energy);  // the other minimum
+  } else {
+    ASSERT_NE(summary.status, Status::kConverged) << summary.message;
+    const bool says_why = summary.status == Status::kSaddle
+                              ? summary.message.find("not left") != std::string::npos
+                              : summary.message.find("folds") != std::string::npos;
+    EXPECT_TRUE(says_why) << summary.message;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, SnapThrough, ::testing::ValuesIn(backend_cases()),
+                         [](const ::testing::TestParamInfo<BackendCase>& c) { return c.param.label; });
+
+// ---------------------------------------------------------------------------
 // Stalls and the time limit
 
 // From the minimiser with tolerance 0 nothing decreases E beyond its

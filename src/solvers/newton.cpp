@@ -16,6 +16,7 @@
 #include <string>
 
 #include "linalg/sparse_cholesky.h"
+#include "solvers/hessian_phase.h"
 #include "solvers/monitor.h"
 #include "solvers/rigid_modes.h"
 #include "solvers/steihaug_cg.h"
@@ -28,8 +29,6 @@ constexpr int kMaxBacktracks = 60;
 constexpr double kEnergyRoundOff = 1e-14;  // relative change of E below its round-off
 constexpr int kMaxShiftIncreases = 40;
 constexpr double kRotationShift = 0.1;  // × ‖∇E‖ / r: the rotation modes' scale, where a failed ladder resumes
-constexpr double kRetryRatio = 0.25;  // after an indefinite exact Hessian, ‖∇E‖ must fall this much before the next try
-constexpr int kStallIterations = 10;  // projected iterations after a failed try that fail to do so: a stall
 constexpr double kMaxForcing = 0.5;   // CG's relative residual on a reused factorisation, at most
 constexpr int kMaxReuseIterations = 20;  // CG iterations on a reused factorisation before a new one pays
 
@@ -104,18 +103,16 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   double forcing = kMaxForcing;  // CG's relative residual, for the next reused factorisation
   // Whether the exact Hessian has a rigid near-null space (rigid_modes.h).
   const bool rigid_modes = has_rigid_modes(monitor.path(), x);
-  // Whether an exact Hessian that is not positive definite is shifted (the
-  // ladder) rather than replaced by the projected one: always with rigid
+  // The phase (projected Hessian first). An exact Hessian that is not
+  // positive definite is shifted (the ladder) rather than replaced by the
+  // projected one when the phase does not fall back: always with rigid
   // modes, with the shells pinned once the projected phase has stalled.
-  bool shift_exact = rigid_modes;
-  int projected_since_failure = -1;  // projected iterations since the last failed exact try (-1: none failed)
+  HessianPhase phase(!rigid_modes);
   const double radius = rms_radius(monitor.path().shells(x).front());
-  bool exact = false;  // the phase: projected Hessian first
-  double retry_below = std::numeric_limits<double>::infinity();  // the exact Hessian is tried when ‖∇E‖ is below
   double shift = 0.0, shift_decrease = 0.25;
   // Assembles the phase's Hessian; returns β, the smallest shift.
   const auto assemble = [&] {
-    if (exact)
+    if (phase.exact())
       monitor.hessian(x, hessian, grad);
     else
       monitor.projected_hessian(x, hessian, grad);
@@ -141,7 +138,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     // Where a shift ladder goes after its first failure: the rotations' scale
     // when they are free and the Hessian exact, else β.
     const auto ladder_floor = [&] {
-      return exact && shift_exact ? std::max(beta, kRotationShift * gradient_norm / radius) : beta;
+      return phase.exact() && !phase.falls_back() ? std::max(beta, kRotationShift * gradient_norm / radius) : beta;
     };
     // The Newton system (H + τI) d = −∇E of the phase's H: by CG on the last
     // factorisation if it still serves, else by a new one.
@@ -150,32 +147,30 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
         const CgStop stop = reused_factor_step(monitor, cholesky, hessian, shift, grad, forcing, direction);
         if (stop == CgStop::kResidual) return true;
         // With fixed vertices negative curvature of the exact H means it is indefinite.
-        if (stop == CgStop::kNegativeCurvature && exact && !shift_exact) return false;
+        if (stop == CgStop::kNegativeCurvature && phase.exact() && phase.falls_back()) return false;
       }
       factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, ladder_floor(), attempts);
       if (factor_ready) direction = monitor.linear_algebra([&] { return Eigen::VectorXd(-cholesky.solve(grad)); });
       return factor_ready;
     };
     bool solved = false;
-    if (exact) {
+    if (phase.exact()) {
       shift = shift * shift_decrease < beta ? 0.0 : shift * shift_decrease;
       // With fixed vertices an exact Hessian that is not positive definite is
       // indefinite (no rigid mode to blame): this step uses the projected one.
-      solved = solve_system(shift_exact ? kMaxShiftIncreases : 1);
+      solved = solve_system(phase.falls_back() ? 1 : kMaxShiftIncreases);
       if (!solved) {
-        exact = false;
-        retry_below = kRetryRatio * gradient_norm;
-        projected_since_failure = 0;
+        phase.indefinite(gradient_norm);
         beta = assemble();
       }
     }
-    if (!exact) {
+    if (!phase.exact()) {
       shift = beta;
       solved = solve_system(kMaxShiftIncreases);
     }
     if (!solved)
       return monitor.finish(Status::kError,
-                            std::string("the ") + (exact ? "" : "projected ") +
+                            std::string("the ") + (phase.exact() ? "" : "projected ") +
                                 "Hessian could not be made positive definite (shift up to " + format(shift) + ")",
                             energy, gradient_norm);
     monitor.count_linear_solve();
@@ -228,13 +223,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     if (!monitor.record(iteration, energy, gradient_norm, step, shift))
       return monitor.finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration), energy,
                             gradient_norm);
-    if (!exact && step == 1.0 && gradient_norm <= retry_below) {
-      exact = true;
-      shift = 0.0;
-    } else if (!exact && projected_since_failure >= 0 && ++projected_since_failure >= kStallIterations) {
-      exact = shift_exact = true;
-      shift = 0.0;
-    }
+    if (phase.after_step(step == 1.0, gradient_norm)) shift = 0.0;
   }
 }
 

@@ -1,5 +1,7 @@
-// Trust-region Newton with Steihaug–Toint truncated CG on the exact Hessian
-// (Nocedal & Wright, Alg. 4.1; steihaug_cg.h), preconditioned by one CHOLMOD
+// Trust-region Newton with Steihaug–Toint truncated CG (Nocedal & Wright,
+// Alg. 4.1; steihaug_cg.h) on the semidefinite projection of the Hessian far
+// from the minimiser and the exact Hessian near it (newton's rule,
+// hessian_phase.h), preconditioned by one CHOLMOD
 // factor per interior shell, coupled in time (shell_preconditioner.h); the
 // path Hessian is never factorised. Rigid motions are projected out of the
 // preconditioner. The design and the measurements behind it:
@@ -12,7 +14,9 @@
 #include <shellnewton/errors.h>
 #include <string>
 
+#include "solvers/hessian_phase.h"
 #include "solvers/monitor.h"
+#include "solvers/rigid_modes.h"
 #include "solvers/shell_preconditioner.h"
 #include "solvers/steihaug_cg.h"
 
@@ -67,24 +71,55 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
   const LinearMap precondition = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
     preconditioner->apply(in, out, threads);
   };
-  bool new_iterate = true;
+  // With rigid modes an exact Hessian is indefinite anyway (their near-null
+  // space), and Steihaug CG handles it: the phase does not fall back there.
+  HessianPhase phase(!has_rigid_modes(path, x));
   double radius = 0.0;  // 0: not yet set
+  // Assembles the phase's Hessian at x and updates the product and the preconditioner; false when a shell
+  // block could not be made positive definite.
+  bool assembled_exact = false;  // the kind of the Hessian the preconditioner was last built from
+  const auto assemble = [&] {
+    if (preconditioner && phase.exact() != assembled_exact) preconditioner->forget_shifts();
+    assembled_exact = phase.exact();
+    if (phase.exact())
+      monitor.hessian(x, hessian, grad);
+    else
+      monitor.projected_hessian(x, hessian, grad);
+    if (!product) {
+      product.emplace(hessian);
+      preconditioner.emplace(preconditioner_kind, hessian, path);  // the pattern from the Hessian: no copy
+    }
+    return monitor.linear_algebra([&] {
+      product->set_values(hessian);
+      return preconditioner->update(hessian, x, threads, monitor.summary().factorizations);
+    });
+  };
+  const auto truncated_cg = [&] {
+    const double forcing = std::min(0.5, std::sqrt(gradient_norm));
+    const TrustRegionStep step = monitor.linear_algebra(
+        [&] { return steihaug_cg(multiply, precondition, grad, radius, forcing, kMaxCgIterations); });
+    monitor.count_linear_solve();
+    monitor.summary().krylov_iterations += step.iterations;
+    return step;
+  };
+  const auto block_failure = [&] {
+    monitor.finish(Status::kError, "a shell block of the Hessian could not be made positive definite", energy,
+                   gradient_norm);
+  };
+  bool new_iterate = true;
   for (int iteration = 1;; ++iteration) {
     if (finished(monitor, iteration, options.max_iterations, energy, gradient_norm)) return;
 
     if (new_iterate) {
-      monitor.hessian(x, hessian, grad);
-      if (!product) {
-        product.emplace(hessian);
-        preconditioner.emplace(preconditioner_kind, hessian, path);  // the pattern from the Hessian: no copy
+      if (!assemble()) return block_failure();
+      if (phase.exact() && phase.falls_back() && preconditioner->shifted()) {
+        // A shell block of the exact Hessian is not positive definite, so
+        // neither is the Hessian: as newton after a failed factorisation,
+        // this iteration steps with the projected one (docs/stability.md,
+        // "Snap-through"; CG need not meet the negative curvature).
+        phase.indefinite(gradient_norm);
+        if (!assemble()) return block_failure();
       }
-      const bool factorized = monitor.linear_algebra([&] {
-        product->set_values(hessian);
-        return preconditioner->update(hessian, x, threads, monitor.summary().factorizations);
-      });
-      if (!factorized)
-        return monitor.finish(Status::kError, "a shell block of the Hessian could not be made positive definite",
-                              energy, gradient_norm);
       new_iterate = false;
     }
     if (radius == 0.0) {
@@ -93,25 +128,35 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
       radius = std::sqrt(grad.dot(descent));
     }
 
-    const double forcing = std::min(0.5, std::sqrt(gradient_norm));
-    const TrustRegionStep cg =
-        monitor.linear_algebra([&] { return steihaug_cg(multiply, precondition, grad, radius, forcing, kMaxCgIterations); });
-    monitor.count_linear_solve();
-    monitor.summary().krylov_iterations += cg.iterations;
-
-    const Eigen::VectorXd trial = x + cg.step;
-    double trial_energy = monitor.energy(trial);
-    Eigen::VectorXd trial_grad;
-    const double predicted = -cg.model, actual = energy - trial_energy;
-    double ratio = -std::numeric_limits<double>::infinity();
-    if (std::isfinite(trial_energy) && predicted > 0) {
+    TrustRegionStep cg = truncated_cg();
+    Eigen::VectorXd trial, trial_grad;
+    double trial_energy = 0.0;
+    // The ratio ρ of actual to predicted decrease of the step cg (−∞: E = +∞ there or no predicted decrease).
+    const auto decrease_ratio = [&] {
+      trial = x + cg.step;
+      trial_energy = monitor.energy(trial);
+      trial_grad.resize(0);
+      const double predicted = -cg.model, actual = energy - trial_energy;
+      if (!std::isfinite(trial_energy) || !(predicted > 0)) return -std::numeric_limits<double>::infinity();
       const double resolved = kResolvedDecrease * std::abs(energy);
       if (predicted <= resolved && std::abs(actual) <= resolved) {
         trial_energy = monitor.gradient(trial, trial_grad);
-        if (trial_grad.norm() < gradient_norm) ratio = -0.5 * (grad + trial_grad).dot(cg.step) / predicted;
-      } else {
-        ratio = actual / predicted;
+        return trial_grad.norm() < gradient_norm ? -0.5 * (grad + trial_grad).dot(cg.step) / predicted
+                                                 : -std::numeric_limits<double>::infinity();
       }
+      return actual / predicted;
+    };
+    double ratio = decrease_ratio();
+    if (phase.exact() && phase.falls_back() && !(cg.stop == CgStop::kResidual && ratio > kExpandRatio)) {
+      // The exact model is trusted where its step is its own minimiser and
+      // predicts E well (Newton's basin). Elsewhere it is indefinite or poor,
+      // and following it leads a compressed shell into folds
+      // (docs/stability.md, "Snap-through"): as newton after a failed
+      // factorisation, this iteration steps with the projected Hessian.
+      phase.indefinite(gradient_norm);
+      if (!assemble()) return block_failure();
+      cg = truncated_cg();
+      ratio = decrease_ratio();
     }
 
     const double used_radius = radius;
@@ -127,6 +172,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
       grad = trial_grad;
       gradient_norm = grad.norm();
       new_iterate = true;
+      phase.after_step(cg.stop == CgStop::kResidual, gradient_norm);
     } else if (cg.step.lpNorm<Eigen::Infinity>() <= kStepRoundOff * x.lpNorm<Eigen::Infinity>()) {
       return monitor.finish(Status::kLineSearchFailed,
                             "the rejected step is at the round-off of x: no step decreases E or the gradient norm " +

@@ -179,6 +179,14 @@ ShellPreconditioner::ShellPreconditioner(PreconditionerKind kind, const Eigen::S
 
 ShellPreconditioner::~ShellPreconditioner() = default;
 
+bool ShellPreconditioner::shifted() const {
+  return std::any_of(factors_.begin(), factors_.end(), [](const Factor& f) { return f.shift > 0; });
+}
+
+void ShellPreconditioner::forget_shifts() {
+  for (Factor& f : factors_) f.shift = 0.0;
+}
+
 double ShellPreconditioner::shift(int shell) const {
   return factors_.empty() ? 0.0 : factors_[static_cast<std::size_t>(factor_of_[static_cast<std::size_t>(shell)])].shift;
 }

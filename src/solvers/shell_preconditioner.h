@@ -89,6 +89,16 @@ class ShellPreconditioner {
   void apply(const Eigen::VectorXd& r, Eigen::VectorXd& z, int threads) const;
   /// τ_k of shell k's block (of its group's) in the last update (0 for kDiagonal).
   double shift(int shell) const;
+  /// Whether some block was factorised with a shift τ > 0 in the last
+  /// update. With fixed vertices (τ₀ floored to 0) after an update whose
+  /// blocks were all unshifted, this means that block of the Hessian, and so
+  /// the Hessian, is not positive definite.
+  bool shifted() const;
+  /// The next update starts every block's shift sequence at τ₀ = 0 (or β),
+  /// not at a quarter of its last shift: for a Hessian of another kind
+  /// (projected after exact), whose blocks' shifts the last ones say nothing
+  /// about.
+  void forget_shifts();
   /// The number of shell factors (0 for kDiagonal, else 1 .. K − 1).
   int factor_count() const { return static_cast<int>(factors_.size()); }
 
