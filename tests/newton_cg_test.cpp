@@ -239,9 +239,12 @@ TEST(NewtonCgFixedVertices, BumpsAgreeWithNewton) {
 // ---------------------------------------------------------------------------
 // 4. An indefinite start: the plate (K = 3) from the linear interpolation,
 // where the Hessian has negative eigenvalues beyond the (near-zero) rigid
-// ones and the first CG direction already has negative curvature.
+// ones and the first CG direction already has negative curvature. The
+// solver's first iteration models E by the projected Hessian instead
+// (hessian_phase.h: on a compressed shell the negative curvature leads into
+// folds, docs/stability.md), whose CG step has none to follow.
 
-TEST(NewtonCgIndefinite, FirstStepFollowsNegativeCurvatureToTheBoundary) {
+TEST(NewtonCgIndefinite, ExactModelFollowsNegativeCurvatureTheProjectedOneIsTheFirstStep) {
   const Scene scene = bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply");
   PathEnergy e = make_energy(scene, 3);
   const VectorXd start = e.linear_interpolation();
@@ -271,13 +274,27 @@ TEST(NewtonCgIndefinite, FirstStepFollowsNegativeCurvatureToTheBoundary) {
   EXPECT_EQ(first.norm, radius);
   EXPECT_NEAR(first.model, grad.dot(first.step) + 0.5 * first.step.dot(dense * first.step), 1e-9 * std::abs(first.model));
 
+  // The same subproblem on the projected Hessian, the solver's first.
+  Eigen::SparseMatrix<double> projected;
+  ASSERT_TRUE(std::isfinite(e.projected_hessian(start, projected)));
+  long projected_factorizations = 0;
+  detail::ShellPreconditioner mp(PreconditionerKind::kTimeCoupled, projected, e.steps() - 1, true);
+  ASSERT_TRUE(mp.update(projected, start, 1, projected_factorizations));
+  product.set_values(projected);
+  mp.apply(grad, descent, 1);
+  const double projected_radius = std::sqrt(grad.dot(descent));
+  const TrustRegionStep convex = steihaug_cg([&](const VectorXd& in, VectorXd& out) { product.apply(in, out, 1); },
+                                             [&](const VectorXd& in, VectorXd& out) { mp.apply(in, out, 1); }, grad,
+                                             projected_radius, std::min(0.5, std::sqrt(grad.norm())), 1000);
+  EXPECT_NE(convex.stop, CgStop::kNegativeCurvature);
+
   VectorXd x = start;
   const SolverSummary s = solve_and_print("plate K=3, indefinite start", e, tight_options(e, start, Backend::kNewtonCG), x);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   print_counts(s);
-  // The solver's first iteration worked in that region (so with that step).
+  // The solver's first iteration worked in the projected model's region.
   ASSERT_GE(s.history.size(), 2u);
-  EXPECT_NEAR(s.history[1].step_length, radius, 1e-12 * radius);
+  EXPECT_NEAR(s.history[1].step_length, projected_radius, 1e-12 * projected_radius);
   EXPECT_TRUE(decreases_monotonically(s));
   EXPECT_TRUE(counts_consistent(s, e.steps() - 1));
   EXPECT_TRUE(s.paper_criterion_met);

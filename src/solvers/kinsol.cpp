@@ -481,8 +481,9 @@ void KinsolMinimizer::finish_at_the_end(int flag) {
     case KIN_REPTD_SYSFUNC_ERR:
       if (collapsed_)
         return monitor_.finish(Status::kLineSearchFailed,
-                               name + ": a line-search trial point collapsed a triangle (E = +inf) at " + end, energy_,
-                               gradient_norm_);
+                               name + ": a line-search trial point had E = +inf (a collapsed triangle or a fold) at " +
+                                   end,
+                               energy_, gradient_norm_);
       break;
     default:
       break;
