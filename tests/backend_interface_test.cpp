@@ -304,6 +304,9 @@ long minor_page_faults() {
 }
 
 TEST(SolverInterface, RetainFreedMemoryReusesALargeFreedBlock) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer's allocator quarantines freed blocks instead of reusing them";
+#endif
   retain_freed_memory();
   constexpr std::size_t kBytes = std::size_t{256} << 20;
   static char* volatile kept;  // so that the compiler keeps the allocations

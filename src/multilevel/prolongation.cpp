@@ -30,8 +30,8 @@ constexpr std::size_t kMinimumSupport = 6;
 /// How many rings beyond the one-ring a support may reach out to.
 constexpr int kMaximumWidening = 3;
 
-bool spans_three_dimensions(const Eigen::JacobiSVD<Eigen::MatrixX3d>& svd) {
-  return svd.singularValues()(2) > kFlatRatio * svd.singularValues()(0);
+bool spans_three_dimensions(const Eigen::Vector3d& singular_values) {
+  return singular_values(2) > kFlatRatio * singular_values(0);
 }
 
 Eigen::MatrixX3d centred(const Eigen::MatrixX3d& points) { return points.rowwise() - points.colwise().mean(); }
@@ -61,7 +61,8 @@ Placement follow_ring(const Eigen::MatrixX3d& ring_reference, const Eigen::Matri
     return Placement{centre_now + map * (x_reference - centre_reference),
                      (p_now - p_reference * map.transpose()).norm() / extent};
   };
-  const Eigen::JacobiSVD<Eigen::MatrixX3d> svd(p_reference, Eigen::ComputeThinU | Eigen::ComputeFullV);
+  // Dynamic columns: Eigen computes a thin U only for those.
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Eigen::MatrixXd(p_reference), Eigen::ComputeThinU | Eigen::ComputeFullV);
   const Eigen::Vector3d sigma = svd.singularValues();
   if (!(sigma(1) > kFlatRatio * sigma(0))) return placed_by(Eigen::Matrix3d::Identity());
 
@@ -69,7 +70,7 @@ Placement follow_ring(const Eigen::MatrixX3d& ring_reference, const Eigen::Matri
   Eigen::Matrix3d plane_map = Eigen::Matrix3d::Zero();
   for (int i = 0; i < 2; ++i)
     plane_map += (p_now.transpose() * svd.matrixU().col(i) / sigma(i)) * svd.matrixV().col(i).transpose();
-  if (spans_three_dimensions(svd)) {
+  if (spans_three_dimensions(sigma)) {
     const Placement affine = placed_by(
         plane_map + (p_now.transpose() * svd.matrixU().col(2) / sigma(2)) * svd.matrixV().col(2).transpose());
     if (affine.misfit <= kAffineMisfit) return affine;
@@ -142,7 +143,7 @@ std::vector<Vertices> Hierarchy::prolongate(int l, const std::vector<Vertices>& 
     std::sort(visited.begin(), visited.end());
     for (int widening = 0; widening < kMaximumWidening && !frontier.empty(); ++widening) {
       const Eigen::JacobiSVD<Eigen::MatrixX3d> svd(centred(rows_of(fine.start, support)));
-      if (spans_three_dimensions(svd) && support.size() >= kMinimumSupport) break;
+      if (spans_three_dimensions(svd.singularValues()) && support.size() >= kMinimumSupport) break;
       std::vector<int> next;
       for (int r : frontier)
         for (int w : neighbours[static_cast<std::size_t>(r)])
