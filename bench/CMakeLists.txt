@@ -41,3 +41,8 @@ add_executable(bench_factor_size bench_factor_size.cpp)
 target_compile_options(bench_factor_size PRIVATE ${SHELLNEWTON_WARNINGS})
 target_include_directories(bench_factor_size PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(bench_factor_size PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)
+add_executable(bench_table2 bench_table2.cpp)
+target_compile_options(bench_table2 PRIVATE ${SHELLNEWTON_WARNINGS})
+target_compile_definitions(bench_table2 PRIVATE SHELLNEWTON_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+                                                SHELLNEWTON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(bench_table2 PRIVATE shellnewton_lib nlohmann_json::nlohmann_json)

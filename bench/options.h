@@ -1,18 +1,22 @@
 #pragma once
 // Command-line options of the benchmarks: "--name value" pairs over defaults.
 
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <shellnewton/config.h>
 #include <shellnewton/mesh.h>
 #include <shellnewton/output.h>
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace shellnewton::bench {
@@ -86,6 +90,41 @@ inline nlohmann::json solve_record(const PathEnergy& path, const SolverSummary& 
       break;
     }
   return record;
+}
+
+/// The first line `command` prints ("" if it fails).
+inline std::string command_line_output(const std::string& command) {
+  std::string line;
+  if (FILE* pipe = popen(command.c_str(), "r")) {
+    char buffer[512];
+    if (std::fgets(buffer, sizeof buffer, pipe)) line = buffer;
+    pclose(pipe);
+  }
+  while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
+  return line;
+}
+
+/// Where and when a result was made: the commit of the source tree `source`
+/// (and whether it had uncommitted changes), the date (UTC), the machine's
+/// cores and processor, the BLAS the library was configured with and the
+/// BLAS/OpenMP thread settings of the environment.
+inline nlohmann::json stamp(const std::string& source) {
+  const std::string git = "git -C '" + source + "' ";
+  const std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  char date[32];
+  std::strftime(date, sizeof date, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  const auto env = [](const char* name) { const char* v = std::getenv(name); return v ? std::string(v) : std::string(); };
+  std::string cpu = command_line_output("grep -m1 'model name' /proc/cpuinfo 2>/dev/null");
+  if (const auto colon = cpu.find(':'); colon != std::string::npos) cpu = cpu.substr(colon + 2);
+  return {{"commit", command_line_output(git + "rev-parse HEAD 2>/dev/null")},
+          {"uncommitted_changes", !command_line_output(git + "status --porcelain --untracked-files=no 2>/dev/null").empty()},
+          {"date", date},
+          {"cores", std::thread::hardware_concurrency()},
+          {"cpu", cpu},
+          {"blas", SHELLNEWTON_BLAS_LIBRARY},
+          {"OPENBLAS_NUM_THREADS", env("OPENBLAS_NUM_THREADS")},
+          {"OMP_NUM_THREADS", env("OMP_NUM_THREADS")},
+          {"version", SHELLNEWTON_VERSION}};
 }
 
 }  // namespace shellnewton::bench
