@@ -13,7 +13,7 @@
 // `--steps auto` does).
 //
 //   bench_table2 [--meshes sphere/unitSphere3.ply,sphere/sphere_PLY_0.ply] [--shells 2,3,5,9]
-//                [--gtol 1e-10] [--paper-criterion 1] [--threads 2] [--quick 0]
+//                [--gtol 1e-10] [--paper-criterion 1] [--threads 2] [--eta 1e-4] [--quick 0]
 //                [--data DIR] [--out bench/results] [--name table2]
 //
 // A mesh is a file under DIR (the bundled data/) or ico:L, the icosphere of
@@ -45,7 +45,6 @@ namespace {
 using namespace shellnewton;
 using Clock = std::chrono::steady_clock;
 
-const Material kMaterial{1.0, 1.0, 1e-4};
 
 // The paper's Table 2 (K + 1 shells: r 2 → 1, r 1 → 2).
 const std::map<int, std::pair<double, double>> kPaper = {
@@ -126,16 +125,16 @@ nlohmann::json summary_record(const Solved& s) {
           {"wall_seconds", s.seconds}};
 }
 
-nlohmann::json run_case(const UnitMesh& unit, int shells, bool shrinking, double gtol, bool paper_criterion,
-                        int threads) {
+nlohmann::json run_case(const UnitMesh& unit, int shells, bool shrinking, const Material& material, double gtol,
+                        bool paper_criterion, int threads) {
   const int steps = shells - 1;
   const double r0 = shrinking ? 2.0 : 1.0, rK = shrinking ? 1.0 : 2.0;
   const Vertices& u = unit.mesh.vertices;
   const auto begin = Clock::now();
-  const bench::ConcentricPath concentric = bench::concentric_optimum(unit.topology, u, r0, rK, steps, kMaterial);
+  const bench::ConcentricPath concentric = bench::concentric_optimum(unit.topology, u, r0, rK, steps, material);
   const double concentric_seconds = std::chrono::duration<double>(Clock::now() - begin).count();
 
-  PathEnergy path(unit.topology, r0 * u, rK * u, steps, kMaterial);
+  PathEnergy path(unit.topology, r0 * u, rK * u, steps, material);
   path.set_threads(threads);
   const Eigen::VectorXd xc = bench::concentric_unknowns(path, u, concentric.radii);
   Eigen::VectorXd gc;
@@ -216,6 +215,7 @@ int main(int argc, char** argv) {
                                  {"gtol", "1e-10"},
                                  {"paper-criterion", "1"},
                                  {"threads", "2"},
+                                 {"eta", "1e-4"},
                                  {"quick", "0"},
                                  {"data", SHELLNEWTON_DATA_DIR},
                                  {"out", SHELLNEWTON_SOURCE_DIR "/bench/results"},
@@ -229,6 +229,8 @@ int main(int argc, char** argv) {
     }
     if (o["name"].empty()) o["name"] = quick ? "table2_quick" : "table2";
     const double gtol = std::stod(o["gtol"]);
+    const Material material{1.0, 1.0, std::stod(o["eta"])};  // the paper's λ = μ = 1; its values are for η = 1e-4
+    material.validate();
     const int threads = std::stoi(o["threads"]);
     std::vector<int> shells;
     for (const std::string& s : bench::split(o["shells"])) {
@@ -241,9 +243,9 @@ int main(int argc, char** argv) {
                                {"shells", o["shells"]},
                                {"gtol", gtol},
                                {"threads", threads},
-                               {"lambda", kMaterial.lambda},
-                               {"mu", kMaterial.mu},
-                               {"eta", kMaterial.eta},
+                               {"lambda", material.lambda},
+                               {"mu", material.mu},
+                               {"eta", material.eta},
                                {"backend", "newton"},
                                {"start", "linear interpolation"}}},
                              {"cases", nlohmann::json::array()},
@@ -255,7 +257,7 @@ int main(int argc, char** argv) {
       for (bool shrinking : {true, false}) {
         std::vector<StepsSample> solved_samples, concentric_samples;
         for (int s : shells) {
-          const nlohmann::json c = run_case(unit, s, shrinking, gtol, o["paper-criterion"] == "1", threads);
+          const nlohmann::json c = run_case(unit, s, shrinking, material, gtol, o["paper-criterion"] == "1", threads);
           result["cases"].push_back(c);
           solved_samples.push_back({s - 1, c["solve"]["path_energy"].get<double>(), c["solve"]["iterations"].get<int>(),
                                     0.0, Status::kConverged});

@@ -140,6 +140,29 @@ TEST_P(ConcentricOptimum, NewtonSolveMatchesIt) {
   EXPECT_NEAR(s.path_energy, concentric.path_energy, 1e-8 * concentric.path_energy);
 }
 
+// Why only the icosahedron: on concentric shells the membrane gradient of
+// every shell is one multiple of its area gradient (the deformation is the
+// same scaling on every triangle), so dE/dr_k = 0 cancels it on any mesh;
+// the bending gradient is not such a multiple where vertices differ (here
+// the level-2 icosphere, 162 vertices in four orbits of the rotation group).
+// So the concentric optimum is stationary without bending and not with it.
+TEST(Concentric, OptimumIsStationaryOnAFinerSphereOnlyWithoutBending) {
+  const Mesh mesh = bench::icosphere(2);
+  const Topology topology = build_topology(mesh.faces, static_cast<int>(mesh.vertices.rows()), "icosphere");
+  for (const double eta : {0.0, kMaterial.eta}) {
+    const Material material{kMaterial.lambda, kMaterial.mu, eta};
+    const bench::ConcentricPath c = bench::concentric_optimum(topology, mesh.vertices, 2.0, 1.0, 3, material);
+    const PathEnergy path(topology, 2.0 * mesh.vertices, mesh.vertices, 3, material);
+    Eigen::VectorXd g;
+    path.gradient(bench::concentric_unknowns(path, mesh.vertices, c.radii), g);
+    std::printf("eta = %g: |grad E| at the concentric optimum %.2e (E = %.12f)\n", eta, g.norm(), c.path_energy);
+    if (eta == 0)
+      EXPECT_LT(g.norm(), 1e-11 * c.path_energy);
+    else
+      EXPECT_GT(g.norm(), 1e-7 * c.path_energy);  // measured 5.0e-5 = 1.0e-6 E
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Icosahedron, ConcentricOptimum,
                          ::testing::Values(Case{2, true}, Case{2, false}, Case{3, true}, Case{3, false}),
                          [](const ::testing::TestParamInfo<Case>& param) {

@@ -1,8 +1,9 @@
 // The paper's Table 2 (Heeren, Rumpf, Wardetzky, Wirth 2012): path energies
 // of discrete geodesics between concentric spheres of radius 2 and 1 for
 // K + 1 = 2, 3, 5, 9 shells, in both directions, computed with the Newton
-// backend. Labelled "slow": about 3 minutes on 2 cores, 70 s for each
-// direction of K + 1 = 9, nearly all of it in two factorisations.
+// backend, against the paper's values and against our own independent
+// reference, the best concentric path (bench/concentric.h, docs/accuracy.md).
+// Labelled "slow": TIMING_PLACEHOLDER
 
 #include <gtest/gtest.h>
 
@@ -17,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "concentric.h"
 #include "test_support.h"
 
 namespace shellnewton {
@@ -30,6 +32,18 @@ using test_support::VectorXd;
 // λ = μ = 1, η = 1e-4, no fixed vertices (the paper's setting).
 const Material kMaterial{1.0, 1.0, 1e-4};
 constexpr double kRelativeTolerance = 5e-4;  // 0.05 % of the paper's value
+
+// Our solve against the concentric optimum. This sphere is not symmetric
+// enough for the concentric path to be stationary (docs/accuracy.md: only
+// the icosahedron is; here most vertices lie on no rotation axis, and the
+// bending gradient is not the same multiple of the area gradient at every
+// vertex), so the optimum lies slightly below it: bench_table2 measured
+// GAP_PLACEHOLDER (bench/results/table2.json). The bound is
+// about ten times the largest of them, far below the paper's four decimals
+// (1e-6), and the solve may not end above the concentric optimum beyond
+// round-off.
+constexpr double kConcentricGap = 1e-9;
+constexpr double kRoundOff = 1e-12;
 
 // The paper's four decimals are 1e-6 of these values. Ours are 1e-4 above
 // them, already for K = 1 where no solver is involved, as if the paper's
@@ -69,11 +83,10 @@ const UnitSphere& unit_sphere() {
 class Table2 : public ::testing::TestWithParam<Table2Case> {};
 
 // The paper stops at ‖∇E‖² < 1e-8·K·n, which the linear interpolation
-// already meets for K >= 4 (‖∇E₀‖ ~ 1e-3 to 9e-3 against 2e-2 to 3e-2).
-// Tighter here: 1e-3 of ‖∇E₀‖. One Newton step gets there in every case
-// (to 1.7e-4 to 5.2e-4 of ‖∇E₀‖); a second one (to ‖∇E‖ < 1e-9) changed E
-// by at most 4e-11 relative.
-TEST_P(Table2, PathEnergyMatchesThePaper) {
+// already meets for K >= 4 (‖∇E₀‖ ~ 1e-3 to 9e-3 against 2e-2 to 3e-2), and
+// ends within 3e-6 of E (bench_table2's paper_criterion_vs_tight). Far
+// tighter here, as for the concentric comparison: ‖∇E‖ <= 1e-10.
+TEST_P(Table2, PathEnergyMatchesThePaperAndTheConcentricOptimum) {
   const Table2Case& c = GetParam();
   const UnitSphere& sphere = unit_sphere();
   const double r_start = c.shrinking ? 2.0 : 1.0, r_end = c.shrinking ? 1.0 : 2.0;
@@ -85,25 +98,30 @@ TEST_P(Table2, PathEnergyMatchesThePaper) {
   SolverOptions o;
   o.threads = 2;
   o.max_iterations = 20;
-  VectorXd g;
-  e.gradient(x, g);
-  o.gradient_tolerance = 1e-3 * g.norm();
+  o.gradient_tolerance = 1e-10;
   const auto start = std::chrono::steady_clock::now();
   const SolverSummary s = solve(e, o, x);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double concentric =
+      bench::concentric_optimum(sphere.topology, sphere.mesh.vertices, r_start, r_end, steps, kMaterial).path_energy;
 
   const double expected = c.shrinking ? c.row.shrinking : c.row.growing;
   const double error = (s.path_energy - expected) / expected;
-  std::printf("K+1 = %d, r = %g -> %g: E = %.10f (paper %.4f, relative error %+.2e); %s after %d iterations, "
+  const double gap = (s.path_energy - concentric) / concentric;
+  std::printf("K+1 = %d, r = %g -> %g: E = %.12f (paper %.4f, relative error %+.2e; concentric %.12f, %+.2e); "
+              "%s after %d iterations, "
               "|g| %.3e -> %.3e (paper's threshold %.3e), %ld factorisations, %.1f s (assembly %.1f, "
               "factorisation %.1f, line search %.1f)\n",
-              c.row.shells, r_start, r_end, s.path_energy, expected, error, to_string(s.status).c_str(), s.iterations,
+              c.row.shells, r_start, r_end, s.path_energy, expected, error, concentric, gap,
+              to_string(s.status).c_str(), s.iterations,
               s.initial_gradient_norm, s.gradient_norm, paper_gradient_tolerance(e), s.factorizations, seconds,
               s.timings.assembly, s.timings.factorization, s.timings.line_search);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   EXPECT_TRUE(s.paper_criterion_met);
   EXPECT_NEAR(s.path_energy, expected, kRelativeTolerance * expected);
   EXPECT_NEAR(s.path_energy, e.energy(x), 1e-12 * s.path_energy);
+  EXPECT_LE(gap, kRoundOff) << "the solve ends above the best concentric path";
+  EXPECT_GE(gap, -kConcentricGap);
 }
 
 std::vector<Table2Case> table2_cases() {
