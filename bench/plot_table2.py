@@ -70,6 +70,7 @@ def main():
                 gap.semilogy([c["steps"] for c in mine], values, marker=marker, color=colours[i % len(colours)],
                              label=f"{mine[0]['vertices']} v ({mesh}), r {direction}")
             i += 1
+    gap.text(0.02, 0.04, "at 1e-17: at round-off (the icosahedron)", transform=gap.transAxes, fontsize=7)
     gap.set_xscale("log", base=2)
     gap.set_xlabel("K (steps)")
     gap.set_ylabel("(E_concentric - E_newton) / E (quadratic estimate)")

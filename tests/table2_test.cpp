@@ -3,7 +3,10 @@
 // K + 1 = 2, 3, 5, 9 shells, in both directions, computed with the Newton
 // backend, against the paper's values and against our own independent
 // reference, the best concentric path (bench/concentric.h, docs/accuracy.md).
-// Labelled "slow": TIMING_PLACEHOLDER
+// Labelled "slow": five Newton iterations per case to ‖∇E‖ <= 1e-10. On the
+// shared 2-core machine with one thread, bench_table2's solves of these
+// cases took 16–17 minutes for each direction of K + 1 = 9 and at most 90 s
+// for each other case (bench/results/table2.json, wall_seconds).
 
 #include <gtest/gtest.h>
 
@@ -38,11 +41,12 @@ constexpr double kRelativeTolerance = 5e-4;  // 0.05 % of the paper's value
 // the icosahedron is; here most vertices lie on no rotation axis, and the
 // bending gradient is not the same multiple of the area gradient at every
 // vertex), so the optimum lies slightly below it: bench_table2 measured
-// GAP_PLACEHOLDER (bench/results/table2.json). The bound is
-// about ten times the largest of them, far below the paper's four decimals
-// (1e-6), and the solve may not end above the concentric optimum beyond
-// round-off.
-constexpr double kConcentricGap = 1e-9;
+// 1.0e-11 to 3.8e-11 of E for K + 1 = 3, 5, 9, both directions
+// (bench/results/table2.json; the shells move 1.9e-6 to 2.7e-6 of the radius).
+// The bound is ten times the largest gap, far below the paper's four
+// decimals (1e-6), and the solve may not end above the concentric optimum
+// beyond round-off.
+constexpr double kConcentricGap = 4e-10;
 constexpr double kRoundOff = 1e-12;
 
 // The paper's four decimals are 1e-6 of these values. Ours are 1e-4 above
@@ -83,9 +87,10 @@ const UnitSphere& unit_sphere() {
 class Table2 : public ::testing::TestWithParam<Table2Case> {};
 
 // The paper stops at ‖∇E‖² < 1e-8·K·n, which the linear interpolation
-// already meets for K >= 4 (‖∇E₀‖ ~ 1e-3 to 9e-3 against 2e-2 to 3e-2), and
-// ends within 3e-6 of E (bench_table2's paper_criterion_vs_tight). Far
-// tighter here, as for the concentric comparison: ‖∇E‖ <= 1e-10.
+// already meets for K >= 4 (‖∇E₀‖ ~ 1e-3 to 9e-3 against 2e-2 to 3e-2); it
+// ends up to 2.6e-5 above the minimum's E (bench_table2's
+// paper_criterion_vs_tight). Far tighter here, as for the concentric
+// comparison: ‖∇E‖ <= 1e-10, which five Newton iterations reach.
 TEST_P(Table2, PathEnergyMatchesThePaperAndTheConcentricOptimum) {
   const Table2Case& c = GetParam();
   const UnitSphere& sphere = unit_sphere();
