@@ -59,8 +59,10 @@ struct UnitMesh {
 UnitMesh load_unit_mesh(const std::string& spec, const std::string& data) {
   UnitMesh m{spec, {}, {}};
   if (spec.rfind("ico:", 0) == 0) {
-    const int level = std::stoi(spec.substr(4));
-    if (level < 0 || level > 7) throw InputError(spec + ": the icosphere level must be 0..7");
+    const std::string level_text = spec.substr(4);
+    if (level_text.size() != 1 || level_text[0] < '0' || level_text[0] > '7')
+      throw InputError(spec + ": the icosphere level must be 0..7");
+    const int level = level_text[0] - '0';
     m.mesh = bench::icosphere(level);
   } else {
     m.mesh = read_mesh(data + "/" + spec);
@@ -228,14 +230,22 @@ int main(int argc, char** argv) {
       o["shells"] = "2,3";
     }
     if (o["name"].empty()) o["name"] = quick ? "table2_quick" : "table2";
-    const double gtol = std::stod(o["gtol"]);
-    const Material material{1.0, 1.0, std::stod(o["eta"])};  // the paper's λ = μ = 1; its values are for η = 1e-4
+    const auto option_number = [&](const std::string& name) {
+      try {
+        return std::stod(o[name]);
+      } catch (const std::exception&) {
+        throw InputError("--" + name + ": not a number: " + o[name]);
+      }
+    };
+    const double gtol = option_number("gtol");
+    const Material material{1.0, 1.0, option_number("eta")};  // the paper's λ = μ = 1; its values are for η = 1e-4
     material.validate();
-    const int threads = std::stoi(o["threads"]);
+    const int threads = static_cast<int>(option_number("threads"));
+    if (threads < 1 || threads > 1024) throw InputError("--threads must be 1..1024");
     std::vector<int> shells;
     for (const std::string& s : bench::split(o["shells"])) {
+      if (s != "2" && s != "3" && s != "5" && s != "9") throw InputError("--shells: the paper has K + 1 = 2, 3, 5, 9 only");
       shells.push_back(std::stoi(s));
-      if (!kPaper.count(shells.back())) throw InputError("--shells: the paper has K + 1 = 2, 3, 5, 9 only");
     }
     nlohmann::json result = {{"stamp", bench::stamp(SHELLNEWTON_SOURCE_DIR)},
                              {"settings",

@@ -41,9 +41,10 @@ inline Eigen::VectorXd concentric_unknowns(const PathEnergy& path, const Vertice
 
 /// Minimises E over the interior radii of concentric paths from r0·unit to
 /// rK·unit in `steps` steps, to round-off: Newton steps (with halving while E
-/// rises beyond its round-off) until a step no longer lowers ‖dE/dr‖ twice in
-/// a row, or the step is below the round-off of the radii; the iterate with
-/// the smallest ‖dE/dr‖ is returned. Starts from the geometric mean radii.
+/// rises beyond its round-off) until two steps in a row fail to halve the
+/// smallest ‖dE/dr‖ so far, or the step is below the round-off of the radii;
+/// the iterate with the smallest ‖dE/dr‖ is returned. Starts from the
+/// geometric mean radii.
 inline ConcentricPath concentric_optimum(const Topology& topology, const Vertices& unit, double r0, double rK,
                                          int steps, const Material& material) {
   const PathEnergy path(topology, r0 * unit, rK * unit, steps, material);
