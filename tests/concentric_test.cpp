@@ -4,7 +4,8 @@
 // the rotation group acts transitively on the 12 vertices with a 5-fold axis
 // through each, so the gradient at a concentric path is radial and the same
 // at every vertex, and dE/dr_k = 0 makes it vanish. On finer icospheres it
-// does not (docs/accuracy.md measures by how much).
+// is not, not even on the 42-vertex one whose vertices all lie on rotation
+// axes (docs/accuracy.md measures by how much).
 //
 // Why the 1e-8 match sees the bending term: on scaled copies
 // W[r̄S, rS] = r̄² |S| w(r/r̄) + η c_b (r/r̄ − 1)² with the membrane density
