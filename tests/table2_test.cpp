@@ -4,9 +4,11 @@
 // backend, against the paper's values and against our own independent
 // reference, the best concentric path (bench/concentric.h, docs/accuracy.md).
 // Labelled "slow": five Newton iterations per case to ‖∇E‖ <= 1e-10. On the
-// shared 2-core machine with one thread, bench_table2's solves of these
-// cases took 16–17 minutes for each direction of K + 1 = 9 and at most 90 s
-// for each other case (bench/results/table2.json, wall_seconds).
+// shared 2-core machine bench_table2's solves of these cases (one thread)
+// took 16–17 minutes for each direction of K + 1 = 9 and at most 90 s for
+// each other case (bench/results/table2.json, wall_seconds); this test (two
+// threads, same machine) 18 and 6 minutes for the two directions of
+// K + 1 = 9, 3 minutes for the rest.
 
 #include <gtest/gtest.h>
 
