@@ -22,9 +22,9 @@ root="$SHELLNEWTON_ROOT"
 # suppressions file lists what LeakSanitizer reports inside them.
 if wants sanitize; then
 SHELLNEWTON_BUILD_DIR="$root/build-sanitize"
-# -O1 with assertions on (Eigen's bounds checks too): at -O3 the instrumented
-# Eigen kernels took over 30 minutes to compile; -O1 builds in about twice
-# the time of the Release build.
+# -O1 with assertions on (Eigen's bounds checks too). At -O3 the instrumented
+# Eigen kernels compile far longer (path_energy.cpp did not finish in 30
+# minutes); at -O1 it takes twice its plain -O3 time.
 configure_and_build -DSHELLNEWTON_SANITIZE=ON -DSHELLNEWTON_BUILD_BENCH=OFF \
   -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG=-O1
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1"
