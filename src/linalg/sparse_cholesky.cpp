@@ -106,6 +106,8 @@ struct SparseCholesky::Impl {
 SparseCholesky::SparseCholesky() : impl_(std::make_unique<Impl>()) {}
 SparseCholesky::~SparseCholesky() = default;
 
+bool SparseCholesky::analysed() const { return impl_->factor != nullptr; }
+
 void SparseCholesky::analyze(const Eigen::SparseMatrix<double>& upper, Ordering ordering) {
   if (impl_->factor) cholmod_free_factor(&impl_->factor, &impl_->common);
   impl_->configure(ordering);

@@ -23,6 +23,7 @@ class SparseCholesky {
     kAutomatic,         ///< CHOLMOD's choice: AMD, or METIS if AMD's fill is large
     kNestedDissection,  ///< METIS
   };
+  bool analysed() const;  ///< whether analyze() or analyze_like() has run
   /// Symbolic analysis of `upper`'s pattern (ordering, elimination tree, supernodes).
   void analyze(const Eigen::SparseMatrix<double>& upper, Ordering ordering = Ordering::kAutomatic);
   /// The analysis of `analysed` (same pattern): factors that must be

@@ -7,6 +7,8 @@
 #include <cstdio>
 #include <shellnewton/errors.h>
 
+#include "linalg/sparse_cholesky.h"
+
 namespace shellnewton::detail {
 
 double negligible_shift(const Eigen::SparseMatrix<double>& hessian) {
@@ -59,6 +61,15 @@ SolveMonitor::SolveMonitor(PathEnergy& energy, const SolverOptions& options, Sol
   summary_.gradient_tolerance =
       options.gradient_tolerance >= 0 ? options.gradient_tolerance : paper_gradient_tolerance(energy);
 }
+
+SolveMonitor::~SolveMonitor() = default;
+
+SparseCholesky& SolveMonitor::path_cholesky() {
+  if (!path_cholesky_) path_cholesky_ = std::make_unique<SparseCholesky>();
+  return *path_cholesky_;
+}
+
+void SolveMonitor::release_path_cholesky() { path_cholesky_.reset(); }
 
 double SolveMonitor::energy(const Eigen::VectorXd& x) {
   const auto start = Clock::now();

@@ -4,14 +4,18 @@
 
 #include <chrono>
 #include <exception>
+#include <memory>
 #include <string>
 #include <shellnewton/solver.h>
 
 namespace shellnewton::detail {
 
+class SparseCholesky;
+
 class SolveMonitor {
  public:
   SolveMonitor(PathEnergy& energy, const SolverOptions& options, SolverSummary& summary);
+  ~SolveMonitor();
 
   PathEnergy& path() { return energy_; }
   double tolerance() const { return summary_.gradient_tolerance; }
@@ -39,6 +43,12 @@ class SolveMonitor {
   /// The summary, for the counts only some backends have (krylov_iterations, …).
   SolverSummary& summary() { return summary_; }
   const SolverOptions& options() const { return options_; }
+  /// The Cholesky factor of the whole path Hessian over the free unknowns,
+  /// for the backends that factorise it (newton, kinsol direct) and for the
+  /// end-point check: one symbolic analysis per solve, not one each (on the
+  /// finger the analysis is a quarter of the check's time).
+  SparseCholesky& path_cholesky();
+  void release_path_cholesky();
 
   /// Records an iteration (0: the start) and calls the progress callback.
   /// Returns false when the callback asks to stop, and when the time limit
@@ -66,6 +76,7 @@ class SolveMonitor {
     return std::chrono::duration<double>(Clock::now() - start).count();
   }
   PathEnergy& energy_;
+  std::unique_ptr<SparseCholesky> path_cholesky_;
   const SolverOptions& options_;
   SolverSummary& summary_;
   Clock::time_point start_ = Clock::now();

@@ -92,7 +92,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     return monitor.finish(Status::kInterrupted, "interrupted at the start", energy, gradient_norm);
 
   Eigen::SparseMatrix<double> hessian;
-  SparseCholesky cholesky;
+  SparseCholesky& cholesky = monitor.path_cholesky();
   bool factor_ready = false;  // whether `cholesky` holds a factorisation to reuse
   double forcing = kMaxForcing;  // CG's relative residual, for the next reused factorisation
   // Whether the exact Hessian has a rigid near-null space (rigid_modes.h).
@@ -124,7 +124,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
                             energy, gradient_norm);
 
     double beta = assemble();
-    if (iteration == 1) {
+    if (!cholesky.analysed()) {  // (after a saddle escape the first run's analysis stands)
       monitor.linear_algebra([&] { cholesky.analyze(hessian); });
       check_factor_fits(cholesky, options.factor_memory_limit);
     }

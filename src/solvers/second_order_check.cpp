@@ -44,20 +44,22 @@ Gauge rigid_mode_gauge(const std::vector<Eigen::MatrixXd>& bases, Eigen::Index u
   return gauge;
 }
 
-// The upper triangle of H restricted to the gauge's kept coordinates.
+// The upper triangle of H restricted to the gauge's kept coordinates. The
+// renumbering keeps their order, so the columns are filtered straight into
+// compressed storage: a triplet list (16 bytes an entry) and the copy that
+// setFromTriplets makes would take more than twice the Hessian's bytes.
 Eigen::SparseMatrix<double> restricted(const Eigen::SparseMatrix<double>& upper, const Gauge& gauge) {
-  std::vector<Eigen::Triplet<double>> entries;
-  entries.reserve(static_cast<std::size_t>(upper.nonZeros()));
-  for (Eigen::Index j = 0; j < upper.outerSize(); ++j)
-    for (Eigen::SparseMatrix<double>::InnerIterator it(upper, j); it; ++it) {
-      const int row = gauge.kept[static_cast<std::size_t>(it.row())], column = gauge.kept[static_cast<std::size_t>(j)];
-      if (row >= 0 && column >= 0) entries.emplace_back(row, column, it.value());
-    }
-  const Eigen::Index size = upper.cols() - static_cast<Eigen::Index>(
-                                               std::count(gauge.kept.begin(), gauge.kept.end(), -1));
+  const Eigen::Index size = upper.cols() - gauge.dropped;
   Eigen::SparseMatrix<double> result(size, size);
-  result.setFromTriplets(entries.begin(), entries.end());
-  result.makeCompressed();
+  result.reserve(upper.nonZeros());
+  for (Eigen::Index j = 0; j < upper.outerSize(); ++j) {
+    const int column = gauge.kept[static_cast<std::size_t>(j)];
+    if (column < 0) continue;
+    result.startVec(column);
+    for (Eigen::SparseMatrix<double>::InnerIterator it(upper, j); it; ++it)
+      if (const int row = gauge.kept[static_cast<std::size_t>(it.row())]; row >= 0) result.insertBack(row, column) = it.value();
+  }
+  result.finalize();
   return result;
 }
 
@@ -142,17 +144,25 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
   path.hessian(x, hessian, &grad);  // not in the backend's counts: timings.second_order_check has it
   const Gauge gauge = rigid_mode_gauge(bases, x.size());
   check.rigid_modes = gauge.dropped;
-  const Eigen::SparseMatrix<double> gauged = restricted(hessian, gauge);
+  // Without rigid modes the matrix is the path Hessian itself, whose analysis
+  // a backend may have left in the monitor's path factor.
   check.shift = negligible_shift(hessian);
+  Eigen::SparseMatrix<double> restricted_hessian;
+  if (gauge.dropped > 0) restricted_hessian = restricted(hessian, gauge);
+  const Eigen::SparseMatrix<double>& gauged = gauge.dropped > 0 ? restricted_hessian : hessian;
   const std::string matrix = "H + " + format(check.shift) + " I over the free unknowns less " +
                              std::to_string(check.rigid_modes) + " rigid modes";
   if (gauged.cols() == 0) {
     check.minimum = true;
   } else {
-    SparseCholesky cholesky;
+    // The gauged matrix has another pattern: its own factor, and the path
+    // factor's memory freed meanwhile.
+    SparseCholesky gauged_cholesky;
+    if (gauge.dropped > 0) monitor.release_path_cholesky();
+    SparseCholesky& cholesky = gauge.dropped > 0 ? gauged_cholesky : monitor.path_cholesky();
     std::string does_not_fit;
     try {
-      cholesky.analyze(gauged);
+      if (!cholesky.analysed()) cholesky.analyze(gauged);
       does_not_fit = cholesky.factor_does_not_fit(monitor.options().factor_memory_limit);
     } catch (const InputError& too_large) {  // past CHOLMOD's 32-bit indices, or out of memory
       does_not_fit = too_large.what();
