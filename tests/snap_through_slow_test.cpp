@@ -46,6 +46,7 @@ TEST_P(Hemisphere, EndsAtAVerifiedMinimumOrAgainstAFold) {
     EXPECT_EQ(summary.status, Status::kLineSearchFailed) << summary.message;
     EXPECT_NE(summary.message.find("were folds"), std::string::npos) << summary.message;
     EXPECT_LT(e.min_edge_normal_sum(x), 0.1);
+    EXPECT_NE(summary.message.rfind("NONE", 0), 0u) << "a flag KINSOL does not name, named: " << summary.message;
   }
 }
 

@@ -350,7 +350,8 @@ TEST_P(SnapThrough, EveryBackendEndsAtNewtonsMinimum) {
 // newton's minimum (newton-cg did not before it modelled E by the projected
 // Hessian far from the minimiser: it ended at another, E 40 % higher, after
 // 46 iterations); dfp and lbfgs at a verified minimum, that other one; kinsol,
-// drawn to saddles, ends at one and says so, or at a fold.
+// drawn to saddles, ends at one and says so, or at a fold, or (its Newton
+// steps bounded in length) at the iteration limit, its J indefinite throughout.
 TEST_P(SnapThrough, ThinCapEndsAtAVerifiedMinimumOrSaysWhyNot) {
   const BackendCase& c = GetParam();
   const SnapRun run = snap_through(c, {4, 1e-3});
@@ -363,9 +364,11 @@ TEST_P(SnapThrough, ThinCapEndsAtAVerifiedMinimumOrSaysWhyNot) {
     EXPECT_GT(summary.path_energy, 1.2 * run.newton.path_energy);  // the other minimum
   } else {
     ASSERT_NE(summary.status, Status::kConverged) << summary.message;
-    const bool says_why = summary.status == Status::kSaddle
-                              ? summary.message.find("not left") != std::string::npos
-                              : summary.message.find("folds") != std::string::npos;
+    const char* why = summary.status == Status::kSaddle          ? "not left"
+                      : summary.status == Status::kMaxIterations ? "J indefinite in"
+                                                                 : "folds";
+    const bool says_why = summary.message.find(why) != std::string::npos;
+    EXPECT_NE(summary.message.rfind("NONE", 0), 0u) << "a flag KINSOL does not name, named: " << summary.message;
     EXPECT_TRUE(says_why) << summary.message;
   }
 }

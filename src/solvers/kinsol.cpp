@@ -18,7 +18,6 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
-#include <cstdlib>
 #include <exception>
 #include <memory>
 #include <shellnewton/errors.h>
@@ -37,6 +36,7 @@ constexpr int kKrylovDimension = 50;  // SPGMR's maxl (no restarts)
 constexpr int kRefreshAfter = 10;     // Krylov iterations of a solve beyond which the preconditioner is refactorised
 constexpr double kRigidShiftFactor = 0.1;  // c in σ = c ‖∇E‖ / r (docs/backends.md)
 constexpr int kMaxShiftIncreases = 40;
+constexpr double kMaxStepRms = 1.0;  // the longest Newton step: RMS vertex motion / r (docs/backends.md)
 constexpr double kEnergyRoundOff = 1e-13;  // relative: rises of E below this are round-off
 
 Eigen::Map<Eigen::VectorXd> view(N_Vector v) { return {N_VGetArrayPointer(v), N_VGetLength(v)}; }
@@ -82,7 +82,8 @@ double factorize_positive_definite(SolveMonitor& monitor, SparseCholesky& choles
 class KinsolMinimizer {
  public:
   KinsolMinimizer(SolveMonitor& monitor, const SolverOptions& options, Eigen::VectorXd& x)
-      : monitor_(monitor), options_(options), x_(x), krylov_(options.kinsol_linear_solver == KinsolLinearSolver::kKrylov) {
+      : monitor_(monitor), options_(options), x_(x), krylov_(options.kinsol_linear_solver == KinsolLinearSolver::kKrylov),
+        cholesky_(monitor.path_cholesky()) {
     const PathEnergy& path = monitor.path();
     if (has_rigid_modes(path, x)) rigid_radius_ = rms_radius(path.shells(x).front());
   }
@@ -162,9 +163,9 @@ class KinsolMinimizer {
   int last_krylov_iterations_ = 0;
 
   // direct: the factorisation of J = H + σI.
-  SparseCholesky cholesky_;
+  SparseCholesky& cholesky_;  // the monitor's path factor
   SparseLdlt ldlt_;
-  bool cholesky_analysed_ = false, ldlt_analysed_ = false, positive_definite_ = false;
+  bool ldlt_analysed_ = false, positive_definite_ = false;
   // J's inertia over the Newton systems, for the message.
   int direct_systems_ = 0, indefinite_systems_ = 0, most_negative_pivots_ = 0;
 
@@ -290,8 +291,7 @@ int KinsolMinimizer::guarded(F&& work) {
 // J = H + σI by CHOLMOD's LLᵀ if positive definite, else by MUMPS' LDLᵀ.
 int KinsolMinimizer::factorize_jacobian() {
   return monitor_.linear_algebra([&] {
-    if (!cholesky_analysed_) cholesky_.analyze(hessian_);
-    cholesky_analysed_ = true;
+    if (!cholesky_.analysed()) cholesky_.analyze(hessian_);
     ++direct_systems_;
     monitor_.count_factorization();
     positive_definite_ = cholesky_.factorize(hessian_, shift_);
@@ -410,6 +410,12 @@ void KinsolMinimizer::run() {
   check(KINSetMaxSetupCalls(mem, 1), "KINSetMaxSetupCalls");  // a fresh Jacobian at every iterate
   check(KINSetFuncNormTol(mem, DBL_MIN), "KINSetFuncNormTol");
   check(KINSetScaledStepTol(mem, DBL_EPSILON), "KINSetScaledStepTol");
+  // The exact Newton step of an indefinite J can be far longer than the
+  // shells (its first trial point then folds them, which is fatal to the line
+  // search): KINSOL shortens it to kMaxStepRms · r RMS per vertex.
+  const double radius = rms_radius(monitor_.path().shells(x_).front());
+  check(KINSetMaxNewtonStep(mem, kMaxStepRms * radius * std::sqrt(static_cast<double>(n) / 3.0)),
+        "KINSetMaxNewtonStep");
 
   // KINSOL's matrix-based interface (direct) needs a SUNMatrix to hand to
   // the Jacobian callback: an empty placeholder, the factorisations work on
@@ -438,11 +444,18 @@ void KinsolMinimizer::run() {
   finish_at_the_end(flag);
 }
 
+// KINSOL's name for its return flag; SUNDIALS 6.4 names some flags "NONE"
+// (KIN_SYSFUNC_FAIL among them), and those are named here.
 std::string flag_name(int flag) {
+  switch (flag) {
+    case KIN_SYSFUNC_FAIL: return "KIN_SYSFUNC_FAIL";
+    case KIN_REPTD_SYSFUNC_ERR: return "KIN_REPTD_SYSFUNC_ERR";
+    default: break;
+  }
   char* name = KINGetReturnFlagName(flag);
   std::string s = name;
   std::free(name);
-  return s;
+  return s == "NONE" ? "KINSOL flag " + std::to_string(flag) : s;
 }
 
 void KinsolMinimizer::finish_at_the_end(int flag) {
