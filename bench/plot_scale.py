@@ -1,10 +1,14 @@
 #!/usr/bin/python3
-"""Peak memory and time against unknowns from bench_scale's results (JSON).
+"""Peak memory and time against unknowns from bench_scale's results (JSON),
+one series per file and backend (the file's name in the legend: e.g. the
+runs with and without the end point's check).
 
-    /usr/bin/python3 bench/plot_scale.py bench/results/bench_scale*.json -o bench/results/bench_scale.png
+    /usr/bin/python3 bench/plot_scale.py bench/results/bench_scale.json bench/results/bench_scale_no_check.json \
+        -o bench/results/bench_scale.png
 """
 import argparse
 import json
+import os
 
 import matplotlib
 
@@ -12,28 +16,36 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 
+def plot_series(memory, time, name, backend, marker, runs):
+    """One backend's cases of one result file, against unknowns."""
+    mine = sorted((r for r in runs if r["backend"] == backend), key=lambda r: r["unknowns"])
+    if not mine:
+        return
+    n = [r["unknowns"] for r in mine]
+    checked = any(r.get("timings", {}).get("second_order_check", 0) > 0 for r in mine)
+    label = f"{backend}, {'with the end check' if checked else 'check off'} ({name})"
+    memory.loglog(n, [r["peak_rss_bytes"] / 1e9 for r in mine], marker=marker, label=label)
+    time.loglog(n, [r["wall_seconds"] for r in mine], marker=marker, label=label + " wall")
+    for r in mine:
+        memory.annotate(f"L{r['level']} K{r['steps']}", (r["unknowns"], r["peak_rss_bytes"] / 1e9), fontsize=7)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("results", nargs="+")
     parser.add_argument("-o", "--output", default="bench/results/bench_scale.png")
     args = parser.parse_args()
-    runs = [r for path in args.results for r in json.load(open(path)) if "unknowns" in r]
-    fig, (memory, time) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for backend, marker in (("newton-cg", "o"), ("newton", "s")):
-        mine = sorted((r for r in runs if r["backend"] == backend), key=lambda r: r["unknowns"])
-        if not mine:
-            continue
-        n = [r["unknowns"] for r in mine]
-        memory.loglog(n, [r["peak_rss_bytes"] / 1e9 for r in mine], marker=marker, label=backend)
-        time.loglog(n, [r["wall_seconds"] for r in mine], marker=marker, label=backend + " wall")
-        time.loglog(n, [r["cpu_seconds"] for r in mine], marker=marker, linestyle="--", label=backend + " processor")
-        for r in mine:
-            memory.annotate(f"L{r['level']} K{r['steps']}", (r["unknowns"], r["peak_rss_bytes"] / 1e9), fontsize=7)
+    fig, (memory, time) = plt.subplots(1, 2, figsize=(12, 4.6))
+    for path in args.results:
+        name = os.path.splitext(os.path.basename(path))[0]
+        runs = [r for r in json.load(open(path)) if r.get("unknowns", -1) > 0]
+        for backend, marker in (("newton-cg", "o"), ("newton", "s")):
+            plot_series(memory, time, name, backend, marker, runs)
     memory.set_xlabel("unknowns 3 n (K - 1)")
     memory.set_ylabel("peak resident memory [GB]")
     memory.set_title("icosphere r = 2 -> 1, eta = 1e-4, to |grad E| <= 1e-9")
     time.set_xlabel("unknowns 3 n (K - 1)")
-    time.set_ylabel("seconds (shared 2-core machine)")
+    time.set_ylabel("wall seconds (2 threads)")
     for axis in (memory, time):
         axis.grid(True, which="both", alpha=0.3)
         axis.legend(fontsize=8)
