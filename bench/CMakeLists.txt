@@ -57,4 +57,9 @@ if(SHELLNEWTON_BUILD_TESTS)
            COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/bench/run_suite.py --quick --threads 1
                    --build-dir ${CMAKE_BINARY_DIR})
   set_tests_properties(bench_suite_quick PROPERTIES LABELS suite TIMEOUT 600)
+  # The stability matrix's driver on a small matrix (bench/stability_matrix.py --quick).
+  add_test(NAME bench_stability_matrix_quick
+           COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/bench/stability_matrix.py ${CMAKE_BINARY_DIR}
+                   ${CMAKE_BINARY_DIR}/stability-matrix-quick --quick)
+  set_tests_properties(bench_stability_matrix_quick PROPERTIES LABELS suite TIMEOUT 600)
 endif()
