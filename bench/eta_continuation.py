@@ -53,16 +53,15 @@ def chain(exe, scene, backend, max_time):
         for eta in CHAIN[1:]:
             rows.append(dict(scene=scene, backend=backend, eta=eta, start="linear interpolation",
                              **solve(exe, scene, backend, eta, os.path.join(tmp, "direct" + eta), None, max_time)))
-        previous = None
+        previous = None  # the folder of the last verified minimum, and its eta
         for eta in CHAIN:
             out = os.path.join(tmp, "chain" + eta)
-            row = solve(exe, scene, backend, eta, out, previous, max_time)
-            rows.append(dict(scene=scene, backend=backend, eta=eta,
-                             start="linear interpolation" if previous is None else "minimum at eta = " + CHAIN[
-                                 CHAIN.index(eta) - 1], **row))
+            row = solve(exe, scene, backend, eta, out, previous and previous[0], max_time)
+            start = "minimum at eta = " + previous[1] if previous else "linear interpolation"
+            rows.append(dict(scene=scene, backend=backend, eta=eta, start=start, **row))
             if row["status"] != "converged":
                 break  # the chain goes on only from a verified minimum
-            previous = out
+            previous = (out, eta)
     return rows
 
 

@@ -105,7 +105,7 @@ def rotate(v, start, degrees):
     return (v - centroid) @ rotation.T + centroid
 
 
-def solve(exe, start, end, fixed, out, extra, start_scale=1, end_scale=1):
+def solve_command(exe, start, end, fixed, out, extra, start_scale=1, end_scale=1):
     command = [exe, "solve", "--start", start, "--end", end, "--steps", str(STEPS), "--threads", "1", "--quiet",
                "--out", out] + extra
     if fixed:
@@ -151,7 +151,7 @@ def prepare(exe, name, out):
 
     with tempfile.TemporaryDirectory() as tmp:  # only its report is kept
         middle = os.path.join(tmp, "out")
-        command = solve(exe, start, end, fixed, middle, ["--backend", "newton", "--eta", "1e-4", "--gtol", GTOL],
+        command = solve_command(exe, start, end, fixed, middle, ["--backend", "newton", "--eta", "1e-4", "--gtol", GTOL],
                         start_scale, end_scale)
         result = run(command)
         report_path = os.path.join(middle, "report.json")
@@ -173,7 +173,7 @@ def cell(exe, out, scene, size, case, eta, backend, max_time, max_iter):
     stem = "%s_%s_eta%s_%s" % (scene, size, eta, backend)
     with tempfile.TemporaryDirectory() as tmp:
         solve_out = os.path.join(tmp, "out")
-        command = solve(exe, start, end, fixed, solve_out,
+        command = solve_command(exe, start, end, fixed, solve_out,
                         ["--backend", backend, "--eta", eta, "--gtol", GTOL, "--max-time", str(max_time),
                          "--max-iter", str(max_iter)], start_scale, end_scale)
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
@@ -220,7 +220,7 @@ def category(row):
         return 2
     if status in ("time_limit", "max_iterations"):
         return 3
-    if status == "error" or row.get("status") is None:
+    if status in ("error", None):
         return 5
     return 4
 
@@ -339,7 +339,8 @@ def main():
     charts(rows, args.out, scenes, backends, etas)
     counts = {}
     for r in rows:
-        counts[CATEGORIES[category(r)][0]] = counts.get(CATEGORIES[category(r)][0], 0) + 1
+        name = CATEGORIES[category(r)][0]
+        counts[name] = counts.get(name, 0) + 1
     print("cells: %d in %.0f s; %s" % (len(rows), stamp["seconds"], counts))
     errors = [r for r in rows if r.get("status") == "error"]
     for r in errors:
