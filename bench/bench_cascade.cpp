@@ -66,8 +66,6 @@ Problem load(const BenchScene& scene, const std::string& data) {
   return p;
 }
 
-bool quasi_newton(Backend backend) { return backend == Backend::kDfp || backend == Backend::kLbfgs; }
-
 /// "kinsol" (direct), "newton-cg", or "lbfgs/newton-cg": coarse levels / finest.
 std::vector<Backend> backends_of(const std::string& label, int levels) {
   const std::size_t slash = label.find('/');
@@ -81,8 +79,10 @@ nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::s
                    const std::string& levels_label, int threads, double rtol, double minutes, int coarsest_steps) {
   const Clock::time_point started = Clock::now();
   DecimationOptions decimation;
-  decimation.levels =
-      levels_label == "auto" ? automatic_levels(problem.topology, problem.fixed) : std::stoi(levels_label);
+  const double turn = face_turn_degrees(problem.topology, problem.start, problem.end);
+  decimation.levels = levels_label == "auto"
+                          ? automatic_levels(problem.topology, problem.fixed, turn, gradient_only(backends_of(label, 1).back()))
+                          : std::stoi(levels_label);
   CascadeLevels levels = cascade_levels(
       Hierarchy::build(problem.topology, problem.start, problem.end, problem.fixed, decimation));
   const double hierarchy_seconds = std::chrono::duration<double>(Clock::now() - started).count();
@@ -94,7 +94,7 @@ nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::s
   options.backends = backends_of(label, count);
   options.base.threads = threads;
   const Backend finest = options.backends.back();
-  if (quasi_newton(finest)) {
+  if (gradient_only(finest)) {
     options.base.max_iterations = 100000000;  // the time cap stops them
   } else {
     PathEnergy linear(problem.topology, problem.start, problem.end, 8, problem.material, problem.fixed);
@@ -134,6 +134,7 @@ nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::s
           {"backend", label},
           {"levels_asked", levels_label},
           {"levels", count},
+          {"face_turn_degrees", turn},
           {"coarsest_steps", coarsest_steps},
           {"status", to_string(r.summary.status)},
           {"message", r.summary.message},

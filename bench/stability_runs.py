@@ -8,7 +8,13 @@ machine]). Used for docs/stability.md ("Snap-through", "Stiff bending").
 
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set hemisphere [--tag before]
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set finger-eta --max-time 600
+  /usr/bin/python3 bench/stability_runs.py BUILD OUT --set finger-continuation --max-time 240 --jobs 2
+
+finger-continuation: the finger at eta = 10 and 100 from the linear interpolation ("direct") and
+with --eta-from 1 (continuation in eta), to --gtol 1e-7 eta (above the round-off floor of grad E,
+which grows with E); kinsol only with continuation (direct it fails at its first iteration).
 """
+import concurrent.futures
 import argparse
 import csv
 import json
@@ -31,6 +37,13 @@ def runs(which):
     if which == "finger-eta":
         return [("finger_eta%s" % eta, "scenes/finger.toml", ["--eta", eta, "--gtol", "1e-7"], SECOND_ORDER)
                 for eta in ["1", "10", "100"]]
+    if which == "finger-continuation":
+        sets = []
+        for eta in ["10", "100"]:
+            common = ["--eta", eta, "--gtol", "%g" % (1e-7 * float(eta))]
+            sets.append(("finger_eta%s_direct" % eta, "scenes/finger.toml", common, SECOND_ORDER[:3]))
+            sets.append(("finger_eta%s_from1" % eta, "scenes/finger.toml", common + ["--eta-from", "1"], SECOND_ORDER))
+        return sets
     sys.exit("unknown set " + which)
 
 
@@ -46,7 +59,8 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("build")
     parser.add_argument("out")
-    parser.add_argument("--set", required=True, choices=["hemisphere", "finger-eta"])
+    parser.add_argument("--set", required=True, choices=["hemisphere", "finger-eta", "finger-continuation"])
+    parser.add_argument("--jobs", type=int, default=1, help="solves at a time (one thread each)")
     parser.add_argument("--backends", default="", help="comma-separated subset")
     parser.add_argument("--tag", default="", help="suffix of the file names, e.g. before")
     parser.add_argument("--max-time", default="600")
@@ -55,38 +69,39 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
     suffix = "_" + args.tag if args.tag else ""
-    rows = []
-    for name, scene, extra, backends in runs(args.set):
-        for backend in backends:
-            if args.backends and backend not in args.backends.split(","):
-                continue
-            with tempfile.TemporaryDirectory() as out_dir:
-                command = [os.path.join(args.build, "shellnewton"), "solve", os.path.join(ROOT, scene),
-                           "--backend", backend, "--max-time", args.max_time, "--max-iter", args.max_iter,
-                           "--threads", "1", "--quiet", "--out", out_dir] + extra
-                began = time.time()
-                exit_status = subprocess.run(command, env=env).returncode
-                wall = time.time() - began
-                report_path = os.path.join(out_dir, "report.json")
-                if not os.path.exists(report_path):
-                    print(name, backend, "no report, exit status", exit_status)
-                    continue
-                with open(report_path) as f:
-                    report = json.load(f)
-                normal_sum = min_normal_sum(out_dir)
-            report["stability_run"] = {"command": " ".join(command[1:3] + command[3:]), "exit_status": exit_status,
-                                       "wall_seconds_shared_machine": wall, "min_edge_normal_sum": normal_sum}
-            with open(os.path.join(args.out, "%s_%s%s.json" % (name, backend, suffix)), "w") as f:
-                json.dump(report, f, indent=1)
-            s = report["summary"] if "summary" in report else report
-            row = {"scene": name, "backend": backend, "status": s.get("status"), "iterations": s.get("iterations"),
-                   "E": s.get("path_energy"), "grad_norm": s.get("gradient_norm"),
-                   "second_order_checked": s.get("second_order_checked"),
-                   "negative_eigenvalues": s.get("negative_eigenvalues"), "saddle_escapes": s.get("saddle_escapes"),
-                   "min_edge_normal_sum": normal_sum, "wall_seconds_shared_machine": round(wall, 1),
-                   "message": s.get("message")}
-            rows.append(row)
-            print(",".join(str(row[k]) for k in list(row)[:-1]), flush=True)
+    def run_one(name, scene, extra, backend):
+        with tempfile.TemporaryDirectory() as out_dir:
+            command = [os.path.join(args.build, "shellnewton"), "solve", os.path.join(ROOT, scene),
+                       "--backend", backend, "--max-time", args.max_time, "--max-iter", args.max_iter,
+                       "--threads", "1", "--quiet", "--out", out_dir] + extra
+            began = time.time()
+            exit_status = subprocess.run(command, env=env).returncode
+            wall = time.time() - began
+            report_path = os.path.join(out_dir, "report.json")
+            if not os.path.exists(report_path):
+                print(name, backend, "no report, exit status", exit_status)
+                return None
+            with open(report_path) as f:
+                report = json.load(f)
+            normal_sum = min_normal_sum(out_dir)
+        report["stability_run"] = {"command": " ".join(command[1:3] + command[3:]), "exit_status": exit_status,
+                                   "wall_seconds_shared_machine": wall, "min_edge_normal_sum": normal_sum}
+        with open(os.path.join(args.out, "%s_%s%s.json" % (name, backend, suffix)), "w") as f:
+            json.dump(report, f, indent=1)
+        s = report["summary"] if "summary" in report else report
+        row = {"scene": name, "backend": backend, "status": s.get("status"), "iterations": s.get("iterations"),
+               "E": s.get("path_energy"), "grad_norm": s.get("gradient_norm"),
+               "second_order_checked": s.get("second_order_checked"),
+               "negative_eigenvalues": s.get("negative_eigenvalues"), "saddle_escapes": s.get("saddle_escapes"),
+               "min_edge_normal_sum": normal_sum, "wall_seconds_shared_machine": round(wall, 1),
+               "message": s.get("message")}
+        print(",".join(str(row[k]) for k in list(row)[:-1]), flush=True)
+        return row
+
+    jobs = [(name, scene, extra, backend) for name, scene, extra, backends in runs(args.set) for backend in backends
+            if not args.backends or backend in args.backends.split(",")]
+    with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        rows = [row for row in pool.map(lambda job: run_one(*job), jobs) if row]
     with open(os.path.join(args.out, "%s%s.csv" % (args.set, suffix)), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()

@@ -1,7 +1,7 @@
 // `shellnewton solve` with the cascade's options (SHELLNEWTON_CLI): --init
 // (a converged path starts converged; every bad input is one line, exit 1,
 // nothing written), per-level --backend lists, --levels, --steps auto,
-// --write-levels, their scene keys, and report.json's per_level.
+// --write-levels, --eta-from, their scene keys, and report.json's per_level.
 
 #include <gtest/gtest.h>
 
@@ -139,6 +139,30 @@ TEST_F(CascadeCliTest, TwoLevelsReportEveryLevelAndWriteThem) {
   EXPECT_NE(r.err.find("level 2 of 2"), std::string::npos) << r.err;
   EXPECT_TRUE(fs::exists(levels / "level_0_start.ply"));
   EXPECT_TRUE(fs::exists(levels / "level_1_end.ply"));
+}
+
+TEST_F(CascadeCliTest, EtaContinuationReportsItsStages) {
+  const fs::path out = dir_ / "out";
+  const Result r = solve(2, out, {"--eta", "0.1", "--eta-from", "0.001", "--gtol", "1e-8"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const json rep = report(out);
+  const json& stages = rep["per_level"][0]["eta_continuation"];
+  ASSERT_EQ(stages.size(), 2u) << "eta = 0.001 and 0.01, below 0.1";
+  EXPECT_DOUBLE_EQ(stages[0]["eta"].get<double>(), 0.001);
+  EXPECT_DOUBLE_EQ(stages[1]["eta"].get<double>(), 0.01);
+  for (const json& stage : stages) {
+    EXPECT_EQ(stage["status"], "converged");
+    EXPECT_LT(stage["path_energy"].get<double>(), rep["path_energy"].get<double>()) << "E grows with eta";
+  }
+  EXPECT_EQ(rep["eta"], 0.1);
+  EXPECT_EQ(rep["status"], "converged");
+  EXPECT_NE(r.err.find("continuation in eta: eta = 0.01"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("eta = 0.001: converged"), std::string::npos) << r.err;
+
+  const fs::path bad = dir_ / "bad";
+  check_bad_input(solve(2, bad, {"--eta", "0.1", "--eta-from", "0.1"}), bad, {"--eta-from 0.1", "below eta"});
+  check_bad_input(solve(2, bad, {"--eta-from", "-1"}), bad, {"--eta-from -1"});
+  check_bad_input(solve(2, bad, {"--eta-from", "nan"}), bad, {"--eta-from"});
 }
 
 TEST_F(CascadeCliTest, SceneKeysAndStepsAuto) {

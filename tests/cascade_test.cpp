@@ -252,6 +252,59 @@ TEST(SolveCascade, AutoStepsRefinesUntilESettles) {
               auto_steps.extrapolation.path_energy, auto_steps.extrapolation.error, auto_steps.extrapolation.order);
 }
 
+TEST(SolveCascade, ContinuationInEtaClimbsToTheStiffMinimum) {
+  const PinnedPlate plate;
+  const Material stiff{kMaterial.lambda, kMaterial.mu, 10.0};
+  const int steps = 2;
+  PathEnergy e = make_energy(plate.scene, steps, stiff);
+  VectorXd x = e.linear_interpolation();
+  SolverOptions direct_options = one_thread();
+  direct_options.gradient_tolerance = 1e-7;  // above the round-off floor of the stiff gradient (7e-9 at E = 2e2)
+  direct_options.max_iterations = 2000;
+  const SolverSummary direct = solve(e, direct_options, x);
+  ASSERT_TRUE(direct.converged()) << direct.message;
+
+  CascadeOptions o;
+  o.steps = steps;
+  o.base = direct_options;
+  o.eta_from = 0.1;
+  std::vector<CascadeStage> stages;
+  o.on_stage = [&stages](const CascadeStage& s) { stages.push_back(s); };
+  const CascadeResult r = solve_cascade(single_level(plate.scene.topology, plate.scene.start, plate.scene.end,
+                                                     plate.scene.fixed),
+                                        stiff, o);
+  ASSERT_TRUE(r.summary.converged()) << r.summary.message;  // a verified minimum at eta = 10
+  // Here the climb ends at another minimum than the direct solve, a lower one (37.76 against 43.62).
+  EXPECT_LT(r.summary.path_energy, 0.9 * direct.path_energy);
+  ASSERT_EQ(r.per_level.size(), 1u);
+  const LevelSummary& level = r.per_level[0];
+  EXPECT_EQ(level.start, "linear_interpolation, continuation in eta");
+  ASSERT_EQ(level.eta_continuation.size(), 2u) << "eta = 0.1 and 1, below 10";
+  ASSERT_EQ(stages.size(), 3u);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(stages[static_cast<std::size_t>(i)].kind, CascadeStage::Kind::kEtaContinuation);
+    EXPECT_DOUBLE_EQ(stages[static_cast<std::size_t>(i)].eta, level.eta_continuation[static_cast<std::size_t>(i)].eta);
+    EXPECT_EQ(level.eta_continuation[static_cast<std::size_t>(i)].status, Status::kConverged);
+  }
+  EXPECT_DOUBLE_EQ(level.eta_continuation[0].eta, 0.1);
+  EXPECT_DOUBLE_EQ(level.eta_continuation[1].eta, 1.0);
+  // Each stage's E is at its own η: it grows with η.
+  EXPECT_LT(level.eta_continuation[0].path_energy, level.eta_continuation[1].path_energy);
+  EXPECT_LT(level.eta_continuation[1].path_energy, r.summary.path_energy);
+  EXPECT_EQ(stages[2].kind, CascadeStage::Kind::kSolve);
+  EXPECT_LT(level.iterations, direct.iterations) << "the last stage starts near the stiff minimum";
+  std::printf("eta = 10, K = 2: direct %d iterations; continuation %d + %d + %d\n", direct.iterations,
+              level.eta_continuation[0].iterations, level.eta_continuation[1].iterations, level.iterations);
+
+  o.eta_from = 10.0;
+  EXPECT_THROW(solve_cascade(single_level(plate.scene.topology, plate.scene.start, plate.scene.end, plate.scene.fixed),
+                             stiff, o),
+               InputError)
+      << "eta-from must be below eta";
+  o.eta_from = -1.0;
+  EXPECT_NE(o.validate(1).find("eta-from"), std::string::npos);
+}
+
 TEST(CascadeOptions, ABackendListMustFitTheLevels) {
   CascadeOptions o;
   o.backends = {Backend::kLbfgs, Backend::kNewton};

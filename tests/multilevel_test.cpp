@@ -433,7 +433,7 @@ TEST(AutomaticLevels, KeepsTheCoarsestLevelAtAFewHundredFreeVertices) {
   Topology topology;
   const auto levels_for = [&](int vertices, int fixed, double reduction) {
     topology.num_vertices = vertices;
-    return automatic_levels(topology, identity(fixed), reduction);
+    return levels_for_size(topology, identity(fixed), reduction);
   };
   EXPECT_EQ(levels_for(200, 0, 0.3), 1);
   EXPECT_EQ(levels_for(kAutomaticCoarsestFreeVertices, 0, 0.3), 1);
@@ -443,6 +443,32 @@ TEST(AutomaticLevels, KeepsTheCoarsestLevelAtAFewHundredFreeVertices) {
   EXPECT_EQ(levels_for(100000, 0, 0.3), 5);
   EXPECT_EQ(levels_for(2046, 2000, 0.3), 1);  // almost everything fixed
   EXPECT_THROW(levels_for(2046, 0, 1.0), InputError);
+  topology.num_vertices = 10242;
+  EXPECT_EQ(automatic_levels(topology, {}, 2 * kAutomaticMinTurnDegrees, false), 3) << "a bend: by size";
+  EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, false), 1) << "little turn: one level";
+  EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, true), 3) << "unless gradients only";
+}
+
+TEST(AutomaticLevels, FaceTurnSeesRotationNotScalingOrStretching) {
+  const Pair finger = load(bundled_pairs()[0]), cactus = load(bundled_pairs()[1]);
+  const double finger_turn = face_turn_degrees(finger.topology, finger.start, finger.end);
+  const double cactus_turn = face_turn_degrees(cactus.topology, cactus.start, cactus.end);
+  EXPECT_GT(finger_turn, 4 * kAutomaticMinTurnDegrees) << "the finger bends";
+  EXPECT_LT(cactus_turn, 0.5 * kAutomaticMinTurnDegrees) << "the cactus arm moves, its faces barely turn";
+  const Vertices& start = finger.start;
+  Vertices stretched = start;
+  stretched.col(0) *= 1.5;  // turns the normals of slanted faces
+  Vertices scaled = 2.0 * start;
+  scaled.rowwise() += Eigen::RowVector3d(1, 2, 3);
+  EXPECT_NEAR(face_turn_degrees(finger.topology, start, scaled), 0.0, 1e-6);
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Vertices rotated = start * turn.transpose();
+  const double angle = 0.5 * 180 / 3.14159265358979323846;
+  const double rotated_turn = face_turn_degrees(finger.topology, start, rotated);
+  // A face turns by the rotation's angle when its normal is across the axis, less when it leans towards it.
+  EXPECT_LE(rotated_turn, angle + 1e-9);
+  EXPECT_GT(rotated_turn, 0.9 * angle) << "most of the finger's faces lie along the axis";
+  EXPECT_GT(face_turn_degrees(finger.topology, start, stretched), 0.0);
 }
 
 }  // namespace

@@ -95,13 +95,14 @@ struct StepsRefinement {
 
 /// What a stage of the cascade is about to do (CascadeOptions::on_stage).
 struct CascadeStage {
-  enum class Kind { kSolve, kRefineInTime };
+  enum class Kind { kSolve, kRefineInTime, kEtaContinuation };
   Kind kind = Kind::kSolve;
   int level = 0;  ///< 0: the coarsest
   int levels = 1;
   int vertices = 0;
   int steps = 0;  ///< K of the path solved (kRefineInTime: K after the refinement)
   Backend backend = Backend::kNewton;
+  double eta = 0.0;  ///< kEtaContinuation: the bending weight of this solve
 };
 
 struct CascadeOptions {
@@ -119,6 +120,13 @@ struct CascadeOptions {
   bool auto_steps = false;
   double steps_tolerance = 1e-3;
   int max_steps = 64;
+  /// Continuation in η for stiff bending (docs/stability.md): when > 0, the
+  /// first solve (coarsest level) is preceded by solves at η = eta_from,
+  /// 10·eta_from, … below the material's η, each started from the end of the
+  /// one before and solved to the paper's criterion (or the level's tolerance
+  /// when looser): minima at a smaller η are close to the stiff one and easier
+  /// to reach from the linear interpolation. 0: none; else 0 < eta_from < η.
+  double eta_from = 0.0;
   /// One backend per level, coarsest first, or one for every level; empty:
   /// base.backend everywhere.
   std::vector<Backend> backends;

@@ -87,13 +87,31 @@ class Hierarchy {
 /// when a file cannot be written.
 void write_levels(const Hierarchy& hierarchy, const std::string& directory);
 
-/// The number of levels `--levels auto` uses: as many as keep the coarsest
-/// level at no fewer than kAutomaticCoarsestFreeVertices free (not fixed)
-/// vertices, with `reduction` between levels, i.e.
+/// How far the deformation from `start` to `end` turns the surface: the 90th
+/// percentile over the faces of the angle (degrees) between a face's normals
+/// in the two shells. Translations and uniform scaling turn nothing, a rigid
+/// rotation turns every face by its angle.
+double face_turn_degrees(const Topology& topology, const Vertices& start, const Vertices& end);
+
+/// The levels that the mesh size allows (`decimate --levels auto`): as many
+/// as keep the coarsest level at no fewer than kAutomaticCoarsestFreeVertices
+/// free (not fixed) vertices, with `reduction` between levels, i.e.
 /// L = 1 + floor(log(free / kAutomaticCoarsestFreeVertices) / log(1 / reduction)), at least 1.
 /// Below a few hundred vertices a level no longer resolves the shape, and its
 /// solve costs next to nothing, so coarser levels would not pay.
-int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double reduction = 0.3);
+int levels_for_size(const Topology& topology, const std::vector<int>& fixed, double reduction = 0.3);
+
+/// The number of levels `solve --levels auto` uses: levels_for_size, or one
+/// when the faces turn by less than kAutomaticMinTurnDegrees (`turn_degrees`,
+/// face_turn_degrees) and the finest level's backend uses the Hessian (not
+/// `gradient_only`). From the linear interpolation of such shells, already
+/// close to the geodesic (there is no rotation for it to shorten), that
+/// backend needs a few iterations, and coarse levels cost more than they
+/// save; gradient-only methods, which need hundreds, gain from them still
+/// (docs/multilevel.md, "--levels auto").
+int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees,
+                     bool gradient_only, double reduction = 0.3);
+inline constexpr double kAutomaticMinTurnDegrees = 10.0;
 inline constexpr int kAutomaticCoarsestFreeVertices = 300;
 
 }  // namespace shellnewton

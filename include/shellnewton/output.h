@@ -27,6 +27,16 @@ std::vector<std::vector<FaceProperty>> path_face_properties(const Topology& topo
                                                             const std::vector<Vertices>& shells,
                                                             std::vector<EnergyTerms>* step_terms = nullptr);
 
+/// One solve of the continuation in η (CascadeOptions::eta_from).
+struct ContinuationStage {
+  double eta = 0.0;
+  Status status = Status::kError;
+  int iterations = 0;
+  double path_energy = std::numeric_limits<double>::quiet_NaN();  ///< at this η
+  double gradient_norm = std::numeric_limits<double>::quiet_NaN();
+  double seconds = 0.0;
+};
+
 /// One level of a multilevel solve (one entry for a plain solve).
 struct LevelSummary {
   int vertices = 0;
@@ -44,6 +54,8 @@ struct LevelSummary {
   std::string start;
   int refinement_iterations = 0;  ///< of the temporal refinement's two-step problems, summed
   double refinement_seconds = 0.0;
+  /// The solves at smaller η that started the level's first solve (continuation in η), in order.
+  std::vector<ContinuationStage> eta_continuation;
 };
 
 struct StepsRefinement;  // cascade.h

@@ -30,6 +30,8 @@ KinsolLinearSolver kinsol_linear_solver_from_string(const std::string& name);
 std::string to_string(Backend backend);
 /// The inverse of to_string; throws InputError for an unknown name.
 Backend backend_from_string(const std::string& name);
+/// dfp and lbfgs: the backends that use gradients only, no Hessian.
+bool gradient_only(Backend backend);
 
 /// How a solve ended. The unknowns hold the best iterate found (the
 /// minimiser when `kConverged`); a solve that fails before its first step

@@ -17,6 +17,16 @@ std::string plural(int count, const char* word) {
   return std::to_string(count) + " " + word + (count == 1 ? "" : "s");
 }
 
+/// The backend of the finest level: the last of a --backend list.
+Backend finest_backend(const SolveSettings& settings) {
+  const std::string& list = settings.backend;
+  return backend_from_string(list.substr(list.rfind(',') + 1));
+}
+
+double turn_degrees(const Shells& shells) {
+  return face_turn_degrees(shells.topology, shells.vertices[0], shells.vertices[1]);
+}
+
 }  // namespace
 
 std::optional<std::vector<Vertices>> read_initial_path(SolveSettings& settings, const Shells& shells) {
@@ -44,12 +54,24 @@ Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, c
   decimation.reduction = settings.reduction;
   decimation.material = settings.material;
   decimation.levels =
-      settings.auto_levels ? automatic_levels(shells.topology, fixed, settings.reduction) : settings.levels;
+      settings.auto_levels ? automatic_levels(shells.topology, fixed, turn_degrees(shells),
+                                              gradient_only(finest_backend(settings)), settings.reduction)
+                           : settings.levels;
   return Hierarchy::build(shells.topology, shells.vertices[0], shells.vertices[1], fixed, decimation);
 }
 
-std::string levels_note(const SolveSettings& settings, const Hierarchy& hierarchy) {
-  if (settings.auto_levels || hierarchy.num_levels() >= settings.levels) return "";
+std::string levels_note(const SolveSettings& settings, const Shells& shells, const Hierarchy& hierarchy) {
+  if (settings.auto_levels) {
+    const double turn = turn_degrees(shells);
+    return "levels auto: " + std::to_string(hierarchy.num_levels()) + " (the faces turn by " + number("%.1f", turn) +
+           " degrees, 90th percentile; " +
+           (turn >= kAutomaticMinTurnDegrees ? "the coarsest level keeps a few hundred free vertices"
+            : gradient_only(finest_backend(settings))
+                ? "little, but " + settings.backend + " uses gradients only and gains from coarse levels"
+                : "below " + number("%g", kAutomaticMinTurnDegrees) + ": the linear interpolation is a close start") +
+           ")\n";
+  }
+  if (hierarchy.num_levels() >= settings.levels) return "";
   return "note: " + std::to_string(hierarchy.num_levels()) + " levels, not " + std::to_string(settings.levels) +
          ": the mesh cannot be decimated further (fixed vertices, boundaries, the angle bound)\n";
 }
@@ -61,6 +83,10 @@ CascadeOptions cascade_options(SolveSettings& settings, const SolverOptions& bas
   options.auto_steps = settings.auto_steps;
   options.steps = !settings.auto_steps ? settings.steps : initial ? static_cast<int>(initial->size()) - 1 : 2;
   options.steps_tolerance = settings.steps_tol;
+  options.eta_from = settings.eta_from;
+  if (settings.eta_from != 0 && !(settings.eta_from > 0 && settings.eta_from < settings.material.eta))
+    throw InputError(describe_setting(settings, "eta-from") + ": must be > 0 and below eta = " +
+                     number("%g", settings.material.eta) + " (0: no continuation in eta)");
   options.base = base;
   if (backends.size() > 1) options.backends = backends;
   if (backends.size() > 1 && static_cast<int>(backends.size()) != levels)
@@ -73,7 +99,8 @@ CascadeOptions cascade_options(SolveSettings& settings, const SolverOptions& bas
 }
 
 bool is_cascade(const CascadeOptions& options, int levels, const std::optional<std::vector<Vertices>>& initial) {
-  return levels > 1 || options.auto_steps || (initial && static_cast<int>(initial->size()) - 1 != options.steps);
+  return levels > 1 || options.auto_steps || options.eta_from > 0 ||
+         (initial && static_cast<int>(initial->size()) - 1 != options.steps);
 }
 
 std::string stage_line(const CascadeStage& stage) {
@@ -81,6 +108,9 @@ std::string stage_line(const CascadeStage& stage) {
   line << "level " << stage.level + 1 << " of " << stage.levels << ": " << stage.vertices << " vertices, ";
   if (stage.kind == CascadeStage::Kind::kRefineInTime)
     line << "temporal refinement to K = " << stage.steps << " (" << to_string(stage.backend) << ")\n";
+  else if (stage.kind == CascadeStage::Kind::kEtaContinuation)
+    line << "K = " << stage.steps << ", " << to_string(stage.backend) << ", continuation in eta: eta = "
+         << number("%g", stage.eta) << "\n";
   else
     line << "K = " << stage.steps << ", " << to_string(stage.backend) << "\n";
   return line.str();
@@ -96,7 +126,16 @@ std::string cascade_lines(const CascadeResult& result) {
           << plural(level.iterations, "iteration");
     if (level.refinement_iterations > 0)
       lines << " (+ " << level.refinement_iterations << " in temporal refinement)";
+    int continuation_iterations = 0;
+    for (const ContinuationStage& stage : level.eta_continuation) continuation_iterations += stage.iterations;
+    if (!level.eta_continuation.empty())
+      lines << " (+ " << continuation_iterations << " in continuation in eta)";
     lines << ", E = " << number("%.10e", level.path_energy) << ", " << number("%.2f", level.seconds) << " s\n";
+    for (const ContinuationStage& stage : level.eta_continuation)
+      lines << "  eta = " << number("%g", stage.eta) << ": " << to_string(stage.status) << ", "
+            << plural(stage.iterations, "iteration") << ", E = " << number("%.10e", stage.path_energy)
+            << ", |grad E| = " << number("%.3e", stage.gradient_norm) << ", " << number("%.2f", stage.seconds)
+            << " s\n";
   }
   if (result.steps_auto) {
     const StepsRefinement& refinement = *result.steps_auto;

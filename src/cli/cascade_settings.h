@@ -23,7 +23,7 @@ std::optional<std::vector<Vertices>> read_initial_path(SolveSettings& settings, 
 Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, const std::vector<int>& fixed);
 
 /// A note for stderr when the hierarchy has fewer levels than --levels asked for (else empty).
-std::string levels_note(const SolveSettings& settings, const Hierarchy& hierarchy);
+std::string levels_note(const SolveSettings& settings, const Shells& shells, const Hierarchy& hierarchy);
 
 /// The cascade's options over `base` (checked: a per-level backend list must
 /// fit the number of levels); `initial` is the --init path, if any.

@@ -20,7 +20,7 @@ struct DecimateOptions {
   DecimationOptions decimation;
 };
 
-/// --levels: a positive integer; 0 for "auto" (automatic_levels, once the mesh is read).
+/// --levels: a positive integer; 0 for "auto" (levels_for_size, once the mesh is read).
 int parse_levels(const std::string& text) {
   if (text == "auto") return 0;
   std::size_t used = 0;
@@ -44,7 +44,7 @@ void run_decimate(DecimateOptions options) {
   const std::vector<int> fixed =
       options.fixed.empty() ? std::vector<int>{} : read_vertex_indices(options.fixed, shells.topology.num_vertices);
   options.decimation.levels =
-      levels > 0 ? levels : automatic_levels(shells.topology, fixed, options.decimation.reduction);
+      levels > 0 ? levels : levels_for_size(shells.topology, fixed, options.decimation.reduction);
   const auto began = std::chrono::steady_clock::now();
   const Hierarchy hierarchy =
       Hierarchy::build(shells.topology, shells.vertices[0], shells.vertices[1], fixed, options.decimation);

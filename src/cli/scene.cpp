@@ -130,6 +130,8 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
       {"steps", &s.steps, "number of steps K >= 1 (K+1 shells), or auto: refine K until E settles (see steps-tol)",
        false, &s.auto_steps},
       {"eta", &s.material.eta, ""},
+      {"eta-from", &s.eta_from,
+       "stiff bending: first solve at eta-from, 10 eta-from, ... below eta, each from the one before (0: none)"},
       {"lambda", &s.material.lambda, ""},
       {"mu", &s.material.mu, ""},
       {"fixed", &s.fixed, "fixed vertices: zero-based indices, one a line (they keep the interpolation of start and end)",

@@ -28,6 +28,7 @@ struct SolveSettings {
   bool auto_steps = false;   ///< --steps auto
   double reduction = DecimationOptions{}.reduction;
   double steps_tol = 1e-3;
+  double eta_from = 0.0;  ///< --eta-from: continuation in eta from this bending weight; 0: none
   std::string init;  ///< --init: a path that solve wrote; empty: none
   std::string write_levels;  ///< --write-levels: folder for every level's shells; empty: none
   double gtol = -1.0;  ///< negative: the paper's criterion

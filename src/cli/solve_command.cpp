@@ -335,7 +335,7 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
     throw InputError(scene_prefix(settings, settings.write_levels.empty() ? "out" : "write-levels", true) + e.what());
   }
   if (!settings.write_levels.empty()) write_levels(hierarchy, settings.write_levels);
-  if (!settings.quiet) std::cerr << solving_line.str() << levels_note(settings, hierarchy);
+  if (!settings.quiet) std::cerr << solving_line.str() << levels_note(settings, shells, hierarchy);
   const CascadeLevels levels = cascade_levels(std::move(hierarchy));
 
   const bool quiet = settings.quiet, staged = is_cascade(cascade, level_count, initial);
@@ -345,7 +345,7 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
     return interrupt_requested == 0;
   };
   cascade.on_stage = [quiet, staged, solving](const CascadeStage& stage) {
-    *solving = stage.kind == CascadeStage::Kind::kSolve;
+    *solving = stage.kind != CascadeStage::Kind::kRefineInTime;
     if (!quiet && staged) std::cerr << stage_line(stage);
   };
 

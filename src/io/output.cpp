@@ -63,6 +63,14 @@ LevelSummary plain_level(const PathEnergy& energy, const SolverSummary& summary)
 }
 
 Json level_json(const LevelSummary& level) {
+  Json continuation = Json::array();
+  for (const ContinuationStage& stage : level.eta_continuation)
+    continuation.push_back({{"eta", stage.eta},
+                            {"status", to_string(stage.status)},
+                            {"iterations", stage.iterations},
+                            {"path_energy", stage.path_energy},
+                            {"gradient_norm", stage.gradient_norm},
+                            {"seconds", stage.seconds}});
   return {{"vertices", level.vertices},
           {"faces", level.faces},
           {"steps", level.steps},
@@ -75,7 +83,8 @@ Json level_json(const LevelSummary& level) {
           {"gradient_tolerance", level.gradient_tolerance},
           {"start", level.start},
           {"refinement_iterations", level.refinement_iterations},
-          {"refinement_seconds", level.refinement_seconds}};
+          {"refinement_seconds", level.refinement_seconds},
+          {"eta_continuation", continuation}};
 }
 
 Json steps_auto_json(const StepsRefinement& refinement) {

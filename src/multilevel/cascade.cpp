@@ -8,6 +8,7 @@
 #include <chrono>
 #include <memory>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 #include <shellnewton/cascade.h>
 #include <shellnewton/errors.h>
@@ -19,6 +20,12 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+std::string number(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", value);
+  return text;
+}
 
 double paper_tolerance(int steps, int vertices) {
   return 1e-4 * std::sqrt(static_cast<double>(steps) * static_cast<double>(vertices));
@@ -78,6 +85,7 @@ class Cascade {
         refine(l, summary, shells, steps_[static_cast<std::size_t>(l)]);
         summary.start += ", temporal refinement";
       }
+      if (l == 0 && options_.eta_from > 0) continue_in_eta(l, summary, shells);
       // The finest level goes on doubling K (each doubling a level in time)
       // up to the requested K, or until E settles (--steps auto).
       const bool finest = l == count - 1;
@@ -130,10 +138,42 @@ class Cascade {
     return options;
   }
 
-  CascadeStage stage(CascadeStage::Kind kind, int l, int steps) const {
+  CascadeStage stage(CascadeStage::Kind kind, int l, int steps, double eta = 0.0) const {
     const Level& level = levels_.levels[static_cast<std::size_t>(l)];
     return {kind, l, static_cast<int>(levels_.levels.size()), level.topology.num_vertices, steps,
-            level_backend(options_, l)};
+            level_backend(options_, l), eta};
+  }
+
+  SolverSummary run_solver(PathEnergy& energy, const SolverOptions& options, Eigen::VectorXd& x) const {
+    return options_.level_solver ? options_.level_solver(energy, options, x) : solve(energy, options, x);
+  }
+
+  /// The solves at η = eta_from, 10·eta_from, … < η before the level's first
+  /// solve, each from the end of the one before. A stage that ends short of
+  /// its tolerance (a cap, a fold) still hands on its best iterate.
+  void continue_in_eta(int l, LevelSummary& summary, std::vector<Vertices>& shells) {
+    const Level& level = levels_.levels[static_cast<std::size_t>(l)];
+    const int steps = steps_of(shells);
+    summary.start += ", continuation in eta";
+    for (double eta = options_.eta_from; eta < material_.eta * (1 - 1e-12) && !stopped_; eta *= 10) {
+      if (options_.on_stage) options_.on_stage(stage(CascadeStage::Kind::kEtaContinuation, l, steps, eta));
+      Material material = material_;
+      material.eta = eta;
+      PathEnergy energy(level.topology, level.start, level.end, steps, material, level.fixed_vertices);
+      Eigen::VectorXd x = energy.unknowns(shells);
+      SolverOptions options = level_options(l, steps);
+      options.gradient_tolerance =
+          std::max(options.gradient_tolerance, paper_tolerance(steps, level.topology.num_vertices));
+      SolverSummary solved = run_solver(energy, options, x);
+      shells = energy.shells(x);
+      summary.eta_continuation.push_back({eta, solved.status, solved.iterations, solved.path_energy,
+                                          solved.gradient_norm, solved.timings.total});
+      if (solved.status == Status::kInterrupted || solved.status == Status::kError) {
+        last_ = std::move(solved);
+        last_level_ = l;
+        stop(l, "continuation in eta at eta = " + number(eta), last_.status);
+      }
+    }
   }
 
   void refine(int l, LevelSummary& summary, std::vector<Vertices>& shells, int steps) {
@@ -164,7 +204,7 @@ class Cascade {
       summary.start += " (collapsed triangle: linear interpolation instead)";
     }
     const SolverOptions options = level_options(l, steps);
-    SolverSummary solved = options_.level_solver ? options_.level_solver(energy, options, x) : solve(energy, options, x);
+    SolverSummary solved = run_solver(energy, options, x);
     shells = energy.shells(x);
     summary.steps = steps;
     summary.status = solved.status;
@@ -247,6 +287,8 @@ std::string CascadeOptions::validate(int levels) const {
            std::to_string(coarsest_steps) + " by halving steps";
   if (!(steps_tolerance > 0 && std::isfinite(steps_tolerance)))
     return "steps-tol: " + std::to_string(steps_tolerance) + ": must be finite and > 0";
+  if (!(eta_from >= 0 && std::isfinite(eta_from)))
+    return "eta-from: " + number(eta_from) + ": must be finite and >= 0 (0: no continuation in eta)";
   if (auto_steps && max_steps < steps)
     return "max steps: " + std::to_string(max_steps) + ": must be >= the start K " + std::to_string(steps);
   if (backends.size() > 1 && backends.size() != static_cast<std::size_t>(levels))
@@ -328,6 +370,9 @@ CascadeResult solve_cascade(const CascadeLevels& levels, const Material& materia
                        std::to_string(from) + " of the initial path by halving steps");
   }
   material.validate();
+  if (options.eta_from > 0 && !(options.eta_from < material.eta))
+    throw InputError("eta-from: " + number(options.eta_from) + ": must be below eta = " + number(material.eta) +
+                     " (the continuation goes up to eta)");
   return Cascade(levels, material, options).run(initial_path);
 }
 

@@ -258,7 +258,31 @@ Faces Hierarchy::undo_all() const {
   return out;
 }
 
-int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double reduction) {
+double face_turn_degrees(const Topology& topology, const Vertices& start, const Vertices& end) {
+  std::vector<double> angles;
+  angles.reserve(static_cast<std::size_t>(topology.num_faces()));
+  const auto normal = [&topology](const Vertices& v, int f) {
+    const Eigen::Vector3d a = v.row(topology.faces(f, 0)), b = v.row(topology.faces(f, 1)),
+                          c = v.row(topology.faces(f, 2));
+    return (b - a).cross(c - a).normalized().eval();
+  };
+  for (int f = 0; f < topology.num_faces(); ++f) {
+    const Eigen::Vector3d n0 = normal(start, f), n1 = normal(end, f);
+    angles.push_back(std::atan2(n0.cross(n1).norm(), n0.dot(n1)) * 180.0 / kPi);
+  }
+  if (angles.empty()) return 0.0;
+  const auto at = angles.begin() + static_cast<std::ptrdiff_t>(0.9 * static_cast<double>(angles.size() - 1));
+  std::nth_element(angles.begin(), at, angles.end());
+  return *at;
+}
+
+int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees, bool gradient_only,
+                     double reduction) {
+  const int by_size = levels_for_size(topology, fixed, reduction);
+  return turn_degrees < kAutomaticMinTurnDegrees && !gradient_only ? 1 : by_size;
+}
+
+int levels_for_size(const Topology& topology, const std::vector<int>& fixed, double reduction) {
   if (!(reduction > 0.0 && reduction < 1.0))
     throw InputError("automatic levels: reduction must be in (0, 1), got " + number(reduction));
   const std::set<int> distinct_fixed(fixed.begin(), fixed.end());

@@ -47,6 +47,8 @@ Backend backend_from_string(const std::string& name) {
   throw InputError("unknown backend '" + name + "' (known: " + known + ")");
 }
 
+bool gradient_only(Backend backend) { return backend == Backend::kDfp || backend == Backend::kLbfgs; }
+
 std::string to_string(KinsolLinearSolver solver) {
   return solver == KinsolLinearSolver::kDirect ? "direct" : "krylov";
 }
