@@ -131,7 +131,8 @@ int run(std::map<std::string, std::string> o) {
   const double budget = std::stod(o["max-time"]);
   // The budget covers the whole run (every level and temporal refinement).
   base.progress = [&](const IterationRecord&) { return budget <= 0 || elapsed() < budget; };
-  Hierarchy hierarchy = cli::build_hierarchy(settings, shells, fixed);
+  std::string levels_note;  // (the run records the levels it got)
+  Hierarchy hierarchy = cli::build_hierarchy(settings, shells, fixed, base.backend, levels_note);
   const int level_count = hierarchy.num_levels();
   CascadeOptions cascade = cli::cascade_options(settings, base, {base.backend}, level_count, std::nullopt);
 

@@ -17,16 +17,6 @@ std::string plural(int count, const char* word) {
   return std::to_string(count) + " " + word + (count == 1 ? "" : "s");
 }
 
-/// The backend of the finest level: the last of a --backend list.
-Backend finest_backend(const SolveSettings& settings) {
-  const std::string& list = settings.backend;
-  return backend_from_string(list.substr(list.rfind(',') + 1));
-}
-
-double turn_degrees(const Shells& shells) {
-  return face_turn_degrees(shells.topology, shells.vertices[0], shells.vertices[1]);
-}
-
 }  // namespace
 
 std::optional<std::vector<Vertices>> read_initial_path(SolveSettings& settings, const Shells& shells) {
@@ -49,31 +39,28 @@ std::optional<std::vector<Vertices>> read_initial_path(SolveSettings& settings, 
   return path;
 }
 
-Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, const std::vector<int>& fixed) {
+Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, const std::vector<int>& fixed,
+                          Backend finest_backend, std::string& note) {
   DecimationOptions decimation;
   decimation.reduction = settings.reduction;
   decimation.material = settings.material;
-  decimation.levels =
-      settings.auto_levels ? automatic_levels(shells.topology, fixed, turn_degrees(shells),
-                                              gradient_only(finest_backend(settings)), settings.reduction)
-                           : settings.levels;
-  return Hierarchy::build(shells.topology, shells.vertices[0], shells.vertices[1], fixed, decimation);
-}
-
-std::string levels_note(const SolveSettings& settings, const Shells& shells, const Hierarchy& hierarchy) {
+  decimation.levels = settings.levels;
+  double turn = 0.0;
   if (settings.auto_levels) {
-    const double turn = turn_degrees(shells);
-    return "levels auto: " + std::to_string(hierarchy.num_levels()) + " (the faces turn by " + number("%.1f", turn) +
-           " degrees, 90th percentile; " +
-           (turn >= kAutomaticMinTurnDegrees ? "the coarsest level keeps a few hundred free vertices"
-            : gradient_only(finest_backend(settings))
-                ? "little, but " + settings.backend + " uses gradients only and gains from coarse levels"
-                : "below " + number("%g", kAutomaticMinTurnDegrees) + ": the linear interpolation is a close start") +
-           ")\n";
+    turn = face_turn_degrees(shells.topology, shells.vertices[0], shells.vertices[1]);
+    decimation.levels =
+        automatic_levels(shells.topology, fixed, turn, gradient_only(finest_backend), settings.reduction);
   }
-  if (hierarchy.num_levels() >= settings.levels) return "";
-  return "note: " + std::to_string(hierarchy.num_levels()) + " levels, not " + std::to_string(settings.levels) +
-         ": the mesh cannot be decimated further (fixed vertices, boundaries, the angle bound)\n";
+  Hierarchy hierarchy =
+      Hierarchy::build(shells.topology, shells.vertices[0], shells.vertices[1], fixed, decimation);
+  if (settings.auto_levels)
+    note = "levels auto: " + std::to_string(hierarchy.num_levels()) + " (the faces turn by " + number("%.1f", turn) +
+           " degrees, 90th percentile; one level below " + number("%g", kAutomaticMinTurnDegrees) + " degrees"
+           " unless the backend uses gradients only)\n";
+  else if (hierarchy.num_levels() < settings.levels)
+    note = "note: " + std::to_string(hierarchy.num_levels()) + " levels, not " + std::to_string(settings.levels) +
+           ": the mesh cannot be decimated further (fixed vertices, boundaries, the angle bound)\n";
+  return hierarchy;
 }
 
 CascadeOptions cascade_options(SolveSettings& settings, const SolverOptions& base,

@@ -18,12 +18,13 @@ namespace shellnewton::cli {
 /// positions) and the steps; nullopt without --init. Throws InputError.
 std::optional<std::vector<Vertices>> read_initial_path(SolveSettings& settings, const Shells& shells);
 
-/// The hierarchy of the cascade (--levels, --reduction), the finest level
-/// being the problem itself. It may have fewer levels than asked for.
-Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, const std::vector<int>& fixed);
-
-/// A note for stderr when the hierarchy has fewer levels than --levels asked for (else empty).
-std::string levels_note(const SolveSettings& settings, const Shells& shells, const Hierarchy& hierarchy);
+/// The hierarchy of the cascade (--levels, --reduction; --levels auto
+/// weighs the deformation and `finest_backend`), the finest level being the
+/// problem itself. It may have fewer levels than asked for. `note` becomes
+/// a line for stderr: what --levels auto chose and why, or that there are
+/// fewer levels than asked (else empty).
+Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, const std::vector<int>& fixed,
+                          Backend finest_backend, std::string& note);
 
 /// The cascade's options over `base` (checked: a per-level backend list must
 /// fit the number of levels); `initial` is the --init path, if any.

@@ -309,7 +309,8 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
   const std::vector<int> fixed = read_fixed(settings, shells.topology.num_vertices);
   check_path_size(settings, shells.topology.num_vertices);
   const std::optional<std::vector<Vertices>> initial = read_initial_path(settings, shells);
-  Hierarchy hierarchy = build_hierarchy(settings, shells, fixed);
+  std::string levels_note;
+  Hierarchy hierarchy = build_hierarchy(settings, shells, fixed, backends.back(), levels_note);
   const int level_count = hierarchy.num_levels();
   CascadeOptions cascade = cascade_options(settings, options, backends, level_count, initial);
   std::ostringstream solving_line;
@@ -335,7 +336,7 @@ int run_solve(SolveSettings& settings, const CLI::App& app) {
     throw InputError(scene_prefix(settings, settings.write_levels.empty() ? "out" : "write-levels", true) + e.what());
   }
   if (!settings.write_levels.empty()) write_levels(hierarchy, settings.write_levels);
-  if (!settings.quiet) std::cerr << solving_line.str() << levels_note(settings, shells, hierarchy);
+  if (!settings.quiet) std::cerr << solving_line.str() << levels_note;
   const CascadeLevels levels = cascade_levels(std::move(hierarchy));
 
   const bool quiet = settings.quiet, staged = is_cascade(cascade, level_count, initial);

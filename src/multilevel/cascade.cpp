@@ -8,11 +8,12 @@
 #include <chrono>
 #include <memory>
 #include <cmath>
-#include <cstdio>
 #include <numeric>
 #include <shellnewton/cascade.h>
 #include <shellnewton/errors.h>
 #include <shellnewton/path_energy.h>
+
+#include "solvers/monitor.h"
 
 namespace shellnewton {
 namespace {
@@ -20,12 +21,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
-
-std::string number(double value) {
-  char text[32];
-  std::snprintf(text, sizeof text, "%g", value);
-  return text;
-}
 
 double paper_tolerance(int steps, int vertices) {
   return 1e-4 * std::sqrt(static_cast<double>(steps) * static_cast<double>(vertices));
@@ -144,35 +139,46 @@ class Cascade {
             level_backend(options_, l), eta};
   }
 
-  SolverSummary run_solver(PathEnergy& energy, const SolverOptions& options, Eigen::VectorXd& x) const {
-    return options_.level_solver ? options_.level_solver(energy, options, x) : solve(energy, options, x);
+  /// Solves level l's path `shells` (K = its steps) with `material` to
+  /// `tolerance`, from where the shells are; they become the end of the
+  /// solve, whose summary is last_. An interrupted or failed solve stops the
+  /// cascade, `where` naming it.
+  const SolverSummary& solve_path(int l, const Material& material, double tolerance, LevelSummary& summary,
+                                  std::vector<Vertices>& shells, const std::string& where) {
+    const Level& level = levels_.levels[static_cast<std::size_t>(l)];
+    PathEnergy energy(level.topology, level.start, level.end, steps_of(shells), material, level.fixed_vertices);
+    Eigen::VectorXd x = energy.unknowns(shells);
+    if (!std::isfinite(energy.energy(x))) {
+      // A prolongated vertex can fold a triangle that the coarse mesh did not have.
+      x = energy.linear_interpolation();
+      summary.start += " (collapsed triangle: linear interpolation instead)";
+    }
+    SolverOptions options = level_options(l, steps_of(shells));
+    options.gradient_tolerance = tolerance;
+    last_ = options_.level_solver ? options_.level_solver(energy, options, x) : solve(energy, options, x);
+    last_level_ = l;
+    shells = energy.shells(x);
+    if (last_.status == Status::kInterrupted || last_.status == Status::kError) stop(l, where, last_.status);
+    return last_;
   }
 
   /// The solves at η = eta_from, 10·eta_from, … < η before the level's first
-  /// solve, each from the end of the one before. A stage that ends short of
-  /// its tolerance (a cap, a fold) still hands on its best iterate.
+  /// solve, each from the end of the one before and to the paper's criterion
+  /// (a start). A stage that ends short of it (a cap, a fold) still hands on
+  /// its best iterate.
   void continue_in_eta(int l, LevelSummary& summary, std::vector<Vertices>& shells) {
-    const Level& level = levels_.levels[static_cast<std::size_t>(l)];
     const int steps = steps_of(shells);
+    const int vertices = levels_.levels[static_cast<std::size_t>(l)].topology.num_vertices;
+    const double start_tolerance = std::max(tolerance(l, steps), paper_tolerance(steps, vertices));
     summary.start += ", continuation in eta";
     for (double eta = options_.eta_from; eta < material_.eta * (1 - 1e-12) && !stopped_; eta *= 10) {
       if (options_.on_stage) options_.on_stage(stage(CascadeStage::Kind::kEtaContinuation, l, steps, eta));
       Material material = material_;
       material.eta = eta;
-      PathEnergy energy(level.topology, level.start, level.end, steps, material, level.fixed_vertices);
-      Eigen::VectorXd x = energy.unknowns(shells);
-      SolverOptions options = level_options(l, steps);
-      options.gradient_tolerance =
-          std::max(options.gradient_tolerance, paper_tolerance(steps, level.topology.num_vertices));
-      SolverSummary solved = run_solver(energy, options, x);
-      shells = energy.shells(x);
+      const SolverSummary& solved =
+          solve_path(l, material, start_tolerance, summary, shells, "continuation in eta at eta = " + detail::format(eta));
       summary.eta_continuation.push_back({eta, solved.status, solved.iterations, solved.path_energy,
                                           solved.gradient_norm, solved.timings.total});
-      if (solved.status == Status::kInterrupted || solved.status == Status::kError) {
-        last_ = std::move(solved);
-        last_level_ = l;
-        stop(l, "continuation in eta at eta = " + number(eta), last_.status);
-      }
     }
   }
 
@@ -193,19 +199,10 @@ class Cascade {
   }
 
   void solve_level(int l, LevelSummary& summary, std::vector<Vertices>& shells) {
-    const int steps = static_cast<int>(shells.size()) - 1;
+    const int steps = steps_of(shells);
     if (options_.on_stage) options_.on_stage(stage(CascadeStage::Kind::kSolve, l, steps));
-    const Level& level = levels_.levels[static_cast<std::size_t>(l)];
-    PathEnergy energy(level.topology, level.start, level.end, steps, material_, level.fixed_vertices);
-    Eigen::VectorXd x = energy.unknowns(shells);
-    if (!std::isfinite(energy.energy(x))) {
-      // A prolongated vertex can fold a triangle that the coarse mesh did not have.
-      x = energy.linear_interpolation();
-      summary.start += " (collapsed triangle: linear interpolation instead)";
-    }
-    const SolverOptions options = level_options(l, steps);
-    SolverSummary solved = run_solver(energy, options, x);
-    shells = energy.shells(x);
+    const SolverSummary& solved =
+        solve_path(l, material_, tolerance(l, steps), summary, shells, "solve with K = " + std::to_string(steps));
     summary.steps = steps;
     summary.status = solved.status;
     summary.iterations += solved.iterations;
@@ -214,10 +211,6 @@ class Cascade {
     summary.gradient_tolerance = solved.gradient_tolerance;
     if (l == static_cast<int>(levels_.levels.size()) - 1 && options_.auto_steps)
       samples_.push_back({steps, solved.path_energy, solved.iterations, solved.timings.total, solved.status});
-    last_ = std::move(solved);
-    last_level_ = l;
-    if (last_.status == Status::kInterrupted || last_.status == Status::kError)
-      stop(l, "solve with K = " + std::to_string(steps), last_.status);
   }
 
   /// --steps auto: at least three samples, the last change below the tolerance.
@@ -288,7 +281,7 @@ std::string CascadeOptions::validate(int levels) const {
   if (!(steps_tolerance > 0 && std::isfinite(steps_tolerance)))
     return "steps-tol: " + std::to_string(steps_tolerance) + ": must be finite and > 0";
   if (!(eta_from >= 0 && std::isfinite(eta_from)))
-    return "eta-from: " + number(eta_from) + ": must be finite and >= 0 (0: no continuation in eta)";
+    return "eta-from: " + detail::format(eta_from) + ": must be finite and >= 0 (0: no continuation in eta)";
   if (auto_steps && max_steps < steps)
     return "max steps: " + std::to_string(max_steps) + ": must be >= the start K " + std::to_string(steps);
   if (backends.size() > 1 && backends.size() != static_cast<std::size_t>(levels))
@@ -371,8 +364,8 @@ CascadeResult solve_cascade(const CascadeLevels& levels, const Material& materia
   }
   material.validate();
   if (options.eta_from > 0 && !(options.eta_from < material.eta))
-    throw InputError("eta-from: " + number(options.eta_from) + ": must be below eta = " + number(material.eta) +
-                     " (the continuation goes up to eta)");
+    throw InputError("eta-from: " + detail::format(options.eta_from) + ": must be below eta = " +
+                     detail::format(material.eta) + " (the continuation goes up to eta)");
   return Cascade(levels, material, options).run(initial_path);
 }
 
