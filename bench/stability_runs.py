@@ -10,7 +10,7 @@ machine]). Used for docs/stability.md ("Snap-through", "Stiff bending").
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set finger-eta --max-time 600
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set finger-continuation --max-time 240 --jobs 2
 
-finger-continuation: the finger at eta = 10 and 100 from the linear interpolation ("direct") and
+finger-continuation: the finger at eta = 1 (direct), 10 and 100 from the linear interpolation ("direct") and
 with --eta-from 1 (continuation in eta), to --gtol 1e-7 eta (above the round-off floor of grad E,
 which grows with E); kinsol only with continuation (direct it fails at its first iteration).
 """
@@ -38,7 +38,7 @@ def runs(which):
         return [("finger_eta%s" % eta, "scenes/finger.toml", ["--eta", eta, "--gtol", "1e-7"], SECOND_ORDER)
                 for eta in ["1", "10", "100"]]
     if which == "finger-continuation":
-        sets = []
+        sets = [("finger_eta1_direct", "scenes/finger.toml", ["--eta", "1", "--gtol", "1e-7"], SECOND_ORDER[:3])]
         for eta in ["10", "100"]:
             common = ["--eta", eta, "--gtol", "%g" % (1e-7 * float(eta))]
             sets.append(("finger_eta%s_direct" % eta, "scenes/finger.toml", common, SECOND_ORDER[:3]))

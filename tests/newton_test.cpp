@@ -261,13 +261,14 @@ TEST(NewtonIndefinite, IndefiniteStartConvergesAndTheShiftVanishes) {
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   ASSERT_GE(s.history.size(), 2u);
   EXPECT_GT(s.history[1].regularization, 0.0);
-  // No shift is needed at the minimiser, so none may be left at the end.
+  // No shift is needed at the minimiser, so none that matters may be left at
+  // the end: only the floor at the exact Hessian's resolution (1e-12 max |diag H|).
   const double at_end = smallest_eigenvalue(e, x);
   std::printf("smallest Hessian eigenvalue %.3e at the start, %.3e at the end; last shift %.3e\n", at_start, at_end,
               s.history.back().regularization);
   EXPECT_GT(at_end, 0.0);
-  EXPECT_EQ(s.history.back().regularization, 0.0);
-  // With fixed vertices exact steps are unshifted, so the shift β marks the
+  EXPECT_LT(s.history.back().regularization, 1e-8 * at_end);
+  // With fixed vertices exact steps carry only that floor, so the shift β marks the
   // projected phase, which the solve starts in; and the only factorisations
   // that fail are exact Hessians found indefinite, each replaced by one
   // projected Hessian that factorises at once: at most one factorisation

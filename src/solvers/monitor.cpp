@@ -11,9 +11,15 @@
 
 namespace shellnewton::detail {
 
-double negligible_shift(const Eigen::SparseMatrix<double>& hessian) {
-  return 1e-8 * std::max(hessian.diagonal().cwiseAbs().maxCoeff(), 1e-300);
+namespace {
+double largest_diagonal(const Eigen::SparseMatrix<double>& hessian) {
+  return std::max(hessian.diagonal().cwiseAbs().maxCoeff(), 1e-300);
 }
+}  // namespace
+
+double negligible_shift(const Eigen::SparseMatrix<double>& hessian) { return 1e-8 * largest_diagonal(hessian); }
+
+double resolved_eigenvalue(const Eigen::SparseMatrix<double>& hessian) { return 1e-12 * largest_diagonal(hessian); }
 
 double rms_radius(const Vertices& shell) {
   return std::sqrt((shell.rowwise() - shell.colwise().mean()).rowwise().squaredNorm().mean());

@@ -102,6 +102,14 @@ double rms_radius(const Vertices& shell);
 /// translations in a projected one).
 double negligible_shift(const Eigen::SparseMatrix<double>& hessian);
 
+/// 1e-12 · max |diag H|: the smallest eigenvalue an exact Hessian resolves,
+/// 10⁴ times the round-off ε max |H| of its entries. Not β: with stiff
+/// bending max |diag H| is the bending stiffness of the finest edges, and
+/// β (5 on the finger at η = 100) exceeds the soft membrane modes'
+/// eigenvalues, so that H + βI damps them and passes for positive definite
+/// where H is not (docs/stability.md, "Stiff bending: the shift floor").
+double resolved_eigenvalue(const Eigen::SparseMatrix<double>& hessian);
+
 /// A number in a solver's message: scientific notation, 4 significant digits.
 std::string format(double value);
 

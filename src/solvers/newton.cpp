@@ -2,9 +2,10 @@
 // of the Hessian far from the solution, on the exact Hessian near it. Each
 // Newton system is first solved by CG preconditioned with the last
 // factorisation, and factorised anew only when CG needs too many iterations;
-// indefinite exact Hessians fall back to the projected one (fixed vertices)
-// or to a shift ladder ∝ ‖∇E‖ (rigid motions); Armijo backtracking that judges
-// steps by ‖∇E‖ where E no longer resolves them. The design and the
+// indefinite exact Hessians fall back to the projected one (fixed vertices,
+// until it stalls) or are shifted by a ladder from the exact Hessian's
+// resolution up (rigid motions: from a rotation scale ∝ ‖∇E‖); Armijo
+// backtracking that judges steps by ‖∇E‖ where E no longer resolves them. The design and the
 // measurements behind it: docs/backends.md, "newton".
 
 #include <algorithm>
@@ -104,13 +105,15 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   HessianPhase phase(!rigid_modes);
   const double radius = rms_radius(monitor.path().shells(x).front());
   double shift = 0.0, shift_decrease = 0.25;
-  // Assembles the phase's Hessian; returns β, the smallest shift.
+  // Assembles the phase's Hessian; returns β, the smallest shift: the
+  // exact Hessian's resolution, or what lifts the projected one's null space.
   const auto assemble = [&] {
-    if (phase.exact())
-      monitor.hessian(x, hessian, grad);
-    else
+    if (!phase.exact()) {
       monitor.projected_hessian(x, hessian, grad);
-    return negligible_shift(hessian);
+      return negligible_shift(hessian);
+    }
+    monitor.hessian(x, hessian, grad);
+    return resolved_eigenvalue(hessian);
   };
   for (int iteration = 1;; ++iteration) {
     if (gradient_norm <= monitor.tolerance())
@@ -132,7 +135,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     // Where a shift ladder goes after its first failure: the rotations' scale
     // when they are free and the Hessian exact, else β.
     const auto ladder_floor = [&] {
-      return phase.exact() && !phase.falls_back() ? std::max(beta, kRotationShift * gradient_norm / radius) : beta;
+      return phase.exact() && rigid_modes ? std::max(beta, kRotationShift * gradient_norm / radius) : beta;
     };
     // The Newton system (H + τI) d = −∇E of the phase's H: by CG on the last
     // factorisation if it still serves, else by a new one.
@@ -149,7 +152,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     };
     bool solved = false;
     if (phase.exact()) {
-      shift = shift * shift_decrease < beta ? 0.0 : shift * shift_decrease;
+      shift = std::max(beta, shift * shift_decrease);
       // With fixed vertices an exact Hessian that is not positive definite is
       // indefinite (no rigid mode to blame): this step uses the projected one.
       solved = solve_system(phase.falls_back() ? 1 : kMaxShiftIncreases);

@@ -146,7 +146,7 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
   check.rigid_modes = gauge.dropped;
   // Without rigid modes the matrix is the path Hessian itself, whose analysis
   // a backend may have left in the monitor's path factor.
-  check.shift = negligible_shift(hessian);
+  check.shift = resolved_eigenvalue(hessian);
   Eigen::SparseMatrix<double> restricted_hessian;
   if (gauge.dropped > 0) restricted_hessian = restricted(hessian, gauge);
   const Eigen::SparseMatrix<double>& gauged = gauge.dropped > 0 ? restricted_hessian : hessian;

@@ -13,8 +13,9 @@
 // coordinates). At a stationary point H annihilates the rigid modes (H (ω ×
 // x) = ω × ∇E = 0), and H restricted to the kept coordinates has the inertia
 // of H on the quotient by the modes. The test is one CHOLMOD factorisation
-// of that restriction plus δI, δ = 1e-8 · max |diag H| (the smallest shift
-// that counts, as in newton): positive definite means a local minimum up to
+// of that restriction plus δI, δ = 1e-12 · max |diag H| (the smallest
+// eigenvalue H resolves, resolved_eigenvalue() in monitor.h, newton's
+// floor for the exact Hessian): positive definite means a local minimum up to
 // eigenvalues within δ of 0 (the usual answer, and the cheapest). Otherwise
 // MUMPS' LDLᵀ of the same matrix gives the index (its negative pivots), and
 // Lanczos with full reorthogonalisation on P H P (P: the orthogonal
