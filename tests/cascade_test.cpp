@@ -91,6 +91,37 @@ TEST(RefineInTime, TwoRoundsAndTheSameShellsOnOneThreadOrTwo) {
   for (std::size_t k = 0; k < serial.size(); ++k) EXPECT_EQ(max_vertex_distance(serial[k], parallel[k]), 0.0) << k;
 }
 
+// Where the midpoint of a step folds an edge (|n + n'| below the fold
+// barrier, E = +inf there) the middle shell starts from a copy of the step's
+// first shell instead: a hinge of two triangles whose free tip passes from
+// above the other triangle to below it, all but through the fold (n + n' = 0)
+// at the midpoint.
+TEST(RefineInTime, AStepWhoseMidpointFoldsStartsFromItsFirstShell) {
+  Faces faces(2, 3);
+  faces << 0, 1, 2, 1, 0, 3;
+  const Topology topology = build_topology(faces, 4, "hinge");
+  Vertices above(4, 3), below(4, 3);
+  above << 0, 0, 0, 1, 0, 0, 0.5, 1, 0, 0.5, 1, 0.5;
+  below = above;
+  below(3, 2) = -0.499;  // the midpoint's tip at height 5e-4: |n + n'| ≈ 5e-4
+  const std::vector<int> fixed{0, 1, 2};
+  PathEnergy midpoint(topology, above, below, 2, kMaterial, fixed);
+  SolverOptions options = one_thread();
+  midpoint.set_fold_barrier(options.fold_barrier);
+  ASSERT_GT(options.fold_barrier, 0.0);
+  ASSERT_FALSE(std::isfinite(midpoint.energy(midpoint.linear_interpolation()))) << "the midpoint is a fold";
+  midpoint.set_fold_barrier(0.0);
+  ASSERT_TRUE(std::isfinite(midpoint.energy(midpoint.linear_interpolation()))) << "without the barrier it is not";
+  midpoint.set_fold_barrier(options.fold_barrier);
+
+  std::vector<SolverSummary> problems;
+  const std::vector<Vertices> refined = refine_in_time(topology, {above, below}, kMaterial, fixed, 2, options, &problems);
+  ASSERT_EQ(refined.size(), 3u);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_TRUE(std::isfinite(midpoint.energy(midpoint.unknowns(refined))));
+  EXPECT_NE(refined[1](3, 2), 0.0) << "the middle tip stays off the fold";
+}
+
 TEST(RefineInTime, RejectsAKThatHalvingDoesNotReach) {
   const PinnedPlate plate;
   const PathEnergy e = plate.energy(4);

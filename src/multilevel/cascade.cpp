@@ -76,6 +76,7 @@ class Cascade {
         shells = linear.shells(linear.linear_interpolation());
         summary.start = "linear_interpolation";
       }
+      if (l > 0 || initial_path) replace_collapsed_start(l, summary, shells);
       if (steps_of(shells) < steps_[static_cast<std::size_t>(l)]) {
         refine(l, summary, shells, steps_[static_cast<std::size_t>(l)]);
         summary.start += ", temporal refinement";
@@ -139,20 +140,28 @@ class Cascade {
             level_backend(options_, l), eta};
   }
 
+  /// A start with a collapsed triangle or a fold (the solve's fold barrier;
+  /// a prolongated vertex can fold a triangle that the coarse mesh did not
+  /// have) becomes the level's linear interpolation with as many steps,
+  /// before temporal refinement or a solve meets it.
+  void replace_collapsed_start(int l, LevelSummary& summary, std::vector<Vertices>& shells) const {
+    const Level& level = levels_.levels[static_cast<std::size_t>(l)];
+    PathEnergy energy(level.topology, level.start, level.end, steps_of(shells), material_, level.fixed_vertices);
+    energy.set_fold_barrier(options_.base.fold_barrier);
+    if (std::isfinite(energy.energy(energy.unknowns(shells)))) return;
+    shells = energy.shells(energy.linear_interpolation());
+    summary.start += " (collapsed triangle: linear interpolation instead)";
+  }
+
   /// Solves level l's path `shells` (K = its steps) with `material` to
   /// `tolerance`, from where the shells are; they become the end of the
   /// solve, whose summary is last_. An interrupted or failed solve stops the
   /// cascade, `where` naming it.
-  const SolverSummary& solve_path(int l, const Material& material, double tolerance, LevelSummary& summary,
-                                  std::vector<Vertices>& shells, const std::string& where) {
+  const SolverSummary& solve_path(int l, const Material& material, double tolerance, std::vector<Vertices>& shells,
+                                  const std::string& where) {
     const Level& level = levels_.levels[static_cast<std::size_t>(l)];
     PathEnergy energy(level.topology, level.start, level.end, steps_of(shells), material, level.fixed_vertices);
     Eigen::VectorXd x = energy.unknowns(shells);
-    if (!std::isfinite(energy.energy(x))) {
-      // A prolongated vertex can fold a triangle that the coarse mesh did not have.
-      x = energy.linear_interpolation();
-      summary.start += " (collapsed triangle: linear interpolation instead)";
-    }
     SolverOptions options = level_options(l, steps_of(shells));
     options.gradient_tolerance = tolerance;
     last_ = options_.level_solver ? options_.level_solver(energy, options, x) : solve(energy, options, x);
@@ -176,7 +185,7 @@ class Cascade {
       Material material = material_;
       material.eta = eta;
       const SolverSummary& solved =
-          solve_path(l, material, start_tolerance, summary, shells, "continuation in eta at eta = " + detail::format(eta));
+          solve_path(l, material, start_tolerance, shells, "continuation in eta at eta = " + detail::format(eta));
       summary.eta_continuation.push_back({eta, solved.status, solved.iterations, solved.path_energy,
                                           solved.gradient_norm, solved.timings.total});
     }
@@ -202,7 +211,7 @@ class Cascade {
     const int steps = steps_of(shells);
     if (options_.on_stage) options_.on_stage(stage(CascadeStage::Kind::kSolve, l, steps));
     const SolverSummary& solved =
-        solve_path(l, material_, tolerance(l, steps), summary, shells, "solve with K = " + std::to_string(steps));
+        solve_path(l, material_, tolerance(l, steps), shells, "solve with K = " + std::to_string(steps));
     summary.steps = steps;
     summary.status = solved.status;
     summary.iterations += solved.iterations;

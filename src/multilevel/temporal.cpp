@@ -27,11 +27,13 @@ bool solves_in_parallel(Backend backend) {
 }
 
 /// The middle shell of the two-step geodesic from `a` to `b`. It starts from
-/// their midpoint, or, when a triangle collapses there, from a copy of `a`
-/// (W[a, a] = 0 and W[a, b] is finite for the shells of a path).
+/// their midpoint, or, when a triangle collapses or an edge folds there (the
+/// solve's fold barrier), from a copy of `a` (W[a, a] = 0 and W[a, b] is
+/// finite for the shells of a path).
 Vertices middle_shell(const Topology& topology, const Vertices& a, const Vertices& b, const Material& material,
                       const std::vector<int>& fixed, const SolverOptions& options, SolverSummary& summary) {
   PathEnergy energy(topology, a, b, 2, material, fixed);
+  energy.set_fold_barrier(options.fold_barrier);
   Eigen::VectorXd x = energy.linear_interpolation();
   if (!std::isfinite(energy.energy(x))) x = energy.unknowns({a, a, b});
   summary = solve(energy, options, x);
