@@ -71,9 +71,6 @@ CascadeOptions cascade_options(SolveSettings& settings, const SolverOptions& bas
   options.steps = !settings.auto_steps ? settings.steps : initial ? static_cast<int>(initial->size()) - 1 : 2;
   options.steps_tolerance = settings.steps_tol;
   options.eta_from = settings.eta_from;
-  if (settings.eta_from != 0 && !(settings.eta_from > 0 && settings.eta_from < settings.material.eta))
-    throw InputError(describe_setting(settings, "eta-from") + ": must be > 0 and below eta = " +
-                     number("%g", settings.material.eta) + " (0: no continuation in eta)");
   options.base = base;
   if (backends.size() > 1) options.backends = backends;
   if (backends.size() > 1 && static_cast<int>(backends.size()) != levels)

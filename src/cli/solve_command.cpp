@@ -133,6 +133,8 @@ SolverOptions checked_options(SolveSettings& settings) {
   require(settings.auto_levels || settings.levels >= 1, "levels", "must be >= 1 (1: no cascade) or auto");
   require(settings.reduction > 0 && settings.reduction < 1, "reduction", "the node factor F must be in (0, 1)");
   require(std::isfinite(settings.steps_tol) && settings.steps_tol > 0, "steps-tol", "must be finite and > 0");
+  require(settings.eta_from == 0 || (settings.eta_from > 0 && settings.eta_from < settings.material.eta), "eta-from",
+          "must be > 0 and below eta (0: no continuation in eta)");
   require(!std::isnan(settings.gtol), "gtol", "must be a number (negative: the paper's criterion)");
   require(std::isfinite(settings.gtol), "gtol", "must be finite (negative: the paper's criterion)");
   require(settings.max_iter >= 0, "max-iter", "must be >= 0");

@@ -107,7 +107,7 @@ double negligible_shift(const Eigen::SparseMatrix<double>& hessian);
 /// bending max |diag H| is the bending stiffness of the finest edges, and
 /// β (5 on the finger at η = 100) exceeds the soft membrane modes'
 /// eigenvalues, so that H + βI damps them and passes for positive definite
-/// where H is not (docs/stability.md, "Stiff bending: the shift floor").
+/// where H is not (docs/stability.md, "The shift floor: newton at η = 100").
 double resolved_eigenvalue(const Eigen::SparseMatrix<double>& hessian);
 
 /// A number in a solver's message: scientific notation, 4 significant digits.

@@ -5,8 +5,8 @@
 // indefinite exact Hessians fall back to the projected one (fixed vertices,
 // until it stalls) or are shifted by a ladder from the exact Hessian's
 // resolution up (rigid motions: from a rotation scale ∝ ‖∇E‖); Armijo
-// backtracking that judges steps by ‖∇E‖ where E no longer resolves them. The design and the
-// measurements behind it: docs/backends.md, "newton".
+// backtracking that judges steps by ‖∇E‖ where E no longer resolves them.
+// The design and the measurements behind it: docs/backends.md, "newton".
 
 #include <algorithm>
 #include <cmath>
