@@ -9,10 +9,15 @@ machine]). Used for docs/stability.md ("Snap-through", "Stiff bending").
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set hemisphere [--tag before]
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set finger-eta --max-time 600
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set finger-continuation --max-time 240 --jobs 2
+  /usr/bin/python3 bench/stability_runs.py BUILD OUT --set plate-cascade --jobs 2
 
 finger-continuation: the finger at eta = 1 (direct), 10 and 100 from the linear interpolation ("direct") and
 with --eta-from 1 (continuation in eta), to --gtol 1e-7 eta (above the round-off floor of grad E,
 which grows with E); kinsol only with continuation (direct it fails at its first iteration).
+
+plate-cascade: the plate rolled up (no fixed vertices, K = 8, --gtol 1e-5) on one level and as a
+three-level cascade (98, 327 and 1 089 vertices, K = 2, 4, 8); the CSV's per_level column gives
+each level's vertices, status and E (docs/folds.md, "Steps that flip a face").
 """
 import concurrent.futures
 import argparse
@@ -44,6 +49,9 @@ def runs(which):
             sets.append(("finger_eta%s_direct" % eta, "scenes/finger.toml", common, SECOND_ORDER[:3]))
             sets.append(("finger_eta%s_from1" % eta, "scenes/finger.toml", common + ["--eta-from", "1"], SECOND_ORDER))
         return sets
+    if which == "plate-cascade":
+        return [("plate_levels%s" % levels, "scenes/plate.toml", ["--levels", levels, "--gtol", "1e-5"], ALL)
+                for levels in ["1", "3"]]
     sys.exit("unknown set " + which)
 
 
@@ -59,7 +67,7 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("build")
     parser.add_argument("out")
-    parser.add_argument("--set", required=True, choices=["hemisphere", "finger-eta", "finger-continuation"])
+    parser.add_argument("--set", required=True, choices=["hemisphere", "finger-eta", "finger-continuation", "plate-cascade"])
     parser.add_argument("--jobs", type=int, default=1, help="solves at a time (one thread each)")
     parser.add_argument("--backends", default="", help="comma-separated subset")
     parser.add_argument("--tag", default="", help="suffix of the file names, e.g. before")
@@ -94,6 +102,8 @@ def main():
                "second_order_checked": s.get("second_order_checked"),
                "negative_eigenvalues": s.get("negative_eigenvalues"), "saddle_escapes": s.get("saddle_escapes"),
                "min_edge_normal_sum": normal_sum, "wall_seconds_shared_machine": round(wall, 1),
+               "per_level": " ".join("%d:%s:%.10g" % (l["vertices"], l["status"], l["path_energy"])
+                                     for l in report.get("per_level", [])),
                "message": s.get("message")}
         print(",".join(str(row[k]) for k in list(row)[:-1]), flush=True)
         return row

@@ -3,16 +3,23 @@
 // measure min |n + n'| (kernels::min_edge_normal_sum, PathEnergy::
 // min_edge_normal_sum); the model's singularity is a jump of E (N flips to
 // −N), while the gradient stays bounded up to the fold and is E's true
-// derivative there; and the fold barrier (PathEnergy::set_fold_barrier).
+// derivative there; the fold barrier (PathEnergy::set_fold_barrier); and
+// the solves' rejection of a step that turns a face over (SolveMonitor::
+// step_energy), which keeps newton and newton-cg out of folds on the plate's
+// coarse levels.
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <limits>
 #include <shellnewton/errors.h>
+#include <shellnewton/multilevel.h>
 #include <shellnewton/path_energy.h>
+#include <shellnewton/solver.h>
 
 #include "second_fundamental_form.h"
+#include "solver_support.h"
+#include "solvers/monitor.h"
 #include "test_support.h"
 
 namespace shellnewton {
@@ -90,6 +97,51 @@ TEST(FoldBarrier, MakesAFoldOutsideTheDomainAndLeavesTheRestAlone) {
   EXPECT_EQ(square.energy.energy(bent), paper_bent);
   EXPECT_THROW(square.energy.set_fold_barrier(-1.0), InputError);
   EXPECT_THROW(square.energy.set_fold_barrier(2.0), InputError);
+}
+
+// Corner 1 turns faces (0,1,2) and (0,4,1) by `angle` (both normals reach a
+// right angle at angle π/2).
+TEST(FlipRejection, AStepThatTurnsAFaceByMoreThanARightAngleIsOutsideTheLineSearch) {
+  FoldedSquare square;
+  const SolverOptions options;
+  SolverSummary summary;
+  detail::SolveMonitor monitor(square.energy, options, summary);
+  const VectorXd flat = square.path(0.0), turned = square.path(1.5), over = square.path(1.65);
+  EXPECT_FALSE(monitor.flips_a_face(flat, turned));
+  EXPECT_TRUE(monitor.flips_a_face(flat, over));
+  EXPECT_FALSE(monitor.flips_a_face(turned, over)) << "judged from where the step starts";
+  EXPECT_EQ(monitor.step_energy(flat, turned), square.energy.energy(turned));
+  EXPECT_EQ(monitor.step_energy(flat, over), std::numeric_limits<double>::infinity());
+  EXPECT_TRUE(std::isfinite(square.energy.energy(over))) << "E itself is defined there";
+}
+
+// The coarsest two levels of the plate rolled up (98 and 327 vertices, K = 2,
+// no fixed vertices). From the linear interpolation, whose middle shell is
+// compressed 14-fold in area, newton's first unit step turned 17 edges past
+// 120° and it stopped at the fold barrier with E = 3.77 (100 times the
+// minimum); newton-cg on the finer one at E = 1.11. Now both reach one
+// verified minimum, far from any fold.
+TEST(FlipRejection, TheCoarsePlateLevelsConvergeToOneMinimumAwayFromFolds) {
+  using namespace test_support;
+  const Scene plate = bundled_scene("plate/plate4SD.ply", "plate/plate4SD_rolledA.ply");
+  DecimationOptions decimation;
+  decimation.levels = 3;
+  const Hierarchy hierarchy = Hierarchy::build(plate.topology, plate.start, plate.end, plate.fixed, decimation);
+  for (int l = 0; l < 2; ++l) {
+    const Level& level = hierarchy.level(l);
+    PathEnergy e(level.topology, level.start, level.end, 2, kMaterial, level.fixed_vertices);
+    const VectorXd start = e.linear_interpolation();
+    double newton_energy = 0.0;
+    for (const Backend backend : {Backend::kNewton, Backend::kNewtonCG}) {
+      VectorXd x = start;
+      const SolverSummary s = solve(e, tight_options(e, start, backend), x);
+      SCOPED_TRACE(to_string(backend) + " on level " + std::to_string(l));
+      ASSERT_TRUE(s.converged()) << s.message;
+      EXPECT_GT(e.min_edge_normal_sum(x), 1.9) << "every dihedral angle below 50°";
+      if (backend == Backend::kNewton) newton_energy = s.path_energy;
+      EXPECT_NEAR(s.path_energy, newton_energy, 1e-7 * newton_energy);
+    }
+  }
 }
 
 }  // namespace

@@ -262,7 +262,8 @@ TEST(QuasiNewtonApproximations, SkipAndCountPairsWithoutPositiveCurvature) {
 
 Objective path_objective(const PathEnergy& e) {
   return {[&e](const VectorXd& x) { return e.energy(x); },
-          [&e](const VectorXd& x, VectorXd& g) { return e.gradient(x, g); }};
+          [&e](const VectorXd& x, VectorXd& g) { return e.gradient(x, g); },
+          {}};
 }
 
 QuasiNewtonControl control_to(double tolerance, int max_iterations) {

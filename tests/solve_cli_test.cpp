@@ -201,7 +201,9 @@ TEST_F(SolveCliTest, ConvergesAndWritesThePathWithItsReport) {
   EXPECT_GT(r["initial_gradient_norm"].get<double>(), r["gradient_norm"].get<double>());
   const int iterations = r["iterations"];
   EXPECT_GE(iterations, 1);
-  EXPECT_EQ(r["hessian_evaluations"], iterations);
+  // One Hessian per iteration, two where the exact one was indefinite and the step used the projected one.
+  EXPECT_GE(r["hessian_evaluations"].get<int>(), iterations);
+  EXPECT_LE(r["hessian_evaluations"].get<int>(), 2 * iterations);
   EXPECT_GE(r["gradient_evaluations"].get<int>(), iterations + 1);
   EXPECT_GE(r["energy_evaluations"].get<int>(), r["gradient_evaluations"].get<int>());
   // Each Newton system is solved by a new factorisation or by CG on the last one.

@@ -9,8 +9,8 @@
 //
 // The rule: projected first; exact after a full step of the projected model
 // (newton: t = 1; newton-cg: CG ended inside the trust region). An exact
-// Hessian that is indefinite (where the backend cannot blame rigid modes)
-// sends the phase back to projected until ‖∇E‖ has fallen below
+// Hessian that is indefinite beyond what the backend can blame on rigid
+// modes sends the phase back to projected until ‖∇E‖ has fallen below
 // kRetryRatio times its value then; a projected phase that has not got there
 // within kStallIterations iterations has stalled (stiff bending: the
 // projection drops a curvature term ∝ η), and the exact Hessian takes over
@@ -25,11 +25,6 @@ class HessianPhase {
  public:
   static constexpr double kRetryRatio = 0.25;
   static constexpr int kStallIterations = 10;
-
-  /// falls_back: whether an indefinite exact Hessian sends the phase back to
-  /// projected (false with rigid modes, whose near-null space makes the
-  /// exact Hessian indefinite anyway).
-  explicit HessianPhase(bool falls_back) : falls_back_(falls_back) {}
 
   bool exact() const { return exact_; }
   bool falls_back() const { return falls_back_; }
@@ -56,7 +51,7 @@ class HessianPhase {
 
  private:
   bool exact_ = false;
-  bool falls_back_;
+  bool falls_back_ = true;
   double retry_below_ = std::numeric_limits<double>::infinity();
   int projected_since_failure_ = -1;  // projected iterations since the last failed exact try (-1: none failed)
 };

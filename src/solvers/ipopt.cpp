@@ -158,7 +158,7 @@ class PathProblem : public Ipopt::TNLP {
 
   bool eval_f(Index n, const Number* x, bool, Number& value) override {
     return guarded([&] {
-      value = monitor_.energy(Eigen::Map<const Eigen::VectorXd>(x, n));
+      value = monitor_.step_energy(iterate_, Eigen::Map<const Eigen::VectorXd>(x, n));  // (iterate_: Ipopt's current)
       return std::isfinite(value);
     });
   }

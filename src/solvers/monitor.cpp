@@ -2,9 +2,12 @@
 
 #include <dlfcn.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <vector>
 #include <shellnewton/errors.h>
 
 #include "linalg/sparse_cholesky.h"
@@ -180,6 +183,26 @@ bool SolveMonitor::should_stop(const IterationRecord& record) {
   return true;
 }
 
+bool SolveMonitor::flips_a_face(const Eigen::VectorXd& x, const Eigen::VectorXd& trial) {
+  const std::vector<Vertices> from = energy_.shells(x), to = energy_.shells(trial);
+  const Faces& faces = energy_.topology().faces;
+  const auto normal = [&](const Vertices& shell, int f) {  // unnormalised: only the sign of n·n' counts
+    const Eigen::Vector3d a = shell.row(faces(f, 0)), b = shell.row(faces(f, 1)), c = shell.row(faces(f, 2));
+    return Eigen::Vector3d((b - a).cross(c - a));
+  };
+  for (std::size_t s = 1; s + 1 < from.size(); ++s)
+    for (int f = 0; f < faces.rows(); ++f)
+      if (!(normal(from[s], f).dot(normal(to[s], f)) > 0.0)) {
+        ++flip_rejections_;
+        return true;
+      }
+  return false;
+}
+
+double SolveMonitor::step_energy(const Eigen::VectorXd& x, const Eigen::VectorXd& trial) {
+  return flips_a_face(x, trial) ? std::numeric_limits<double>::infinity() : energy(trial);
+}
+
 void SolveMonitor::count_fold(const Eigen::VectorXd& x, double value) {
   if (std::isinf(value) && energy_.fold_barrier() > 0 && energy_.min_edge_normal_sum(x) < energy_.fold_barrier())
     ++fold_rejections_;
@@ -192,6 +215,9 @@ void SolveMonitor::finish(Status status, std::string message, double path_energy
   if (summary_.status != Status::kConverged && fold_rejections_ > 0)
     summary_.message += "; " + std::to_string(fold_rejections_) + " trial points were folds (|n + n'| < " +
                         format(energy_.fold_barrier()) + ", E = +inf there: docs/folds.md)";
+  if (summary_.status != Status::kConverged && flip_rejections_ > 0)
+    summary_.message += "; " + std::to_string(flip_rejections_) +
+                        " trial steps turned a face by more than a right angle and were rejected (docs/folds.md)";
   summary_.path_energy = path_energy;
   summary_.gradient_norm = gradient_norm;
   const double paper = paper_gradient_tolerance(energy_);

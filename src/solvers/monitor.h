@@ -24,6 +24,15 @@ class SolveMonitor {
   double energy(const Eigen::VectorXd& x);
   double gradient(const Eigen::VectorXd& x, Eigen::VectorXd& grad);
   double hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper, Eigen::VectorXd& grad);
+  /// E at `trial`, or +∞ when the step from x to it turns a face normal of an
+  /// interior shell by more than a right angle: a face flipping over, which
+  /// no quadratic model of E foresees and from which a solve does not return
+  /// (docs/folds.md, "Steps that flip a face"). The line searches and the
+  /// trust region judge their trial points by it.
+  double step_energy(const Eigen::VectorXd& x, const Eigen::VectorXd& trial);
+  /// Whether the step from x to `trial` turns a face normal of an interior
+  /// shell by more than a right angle (counted for the message).
+  bool flips_a_face(const Eigen::VectorXd& x, const Eigen::VectorXd& trial);
   /// hessian() with PathEnergy::projected_hessian (counted as a Hessian).
   double projected_hessian(const Eigen::VectorXd& x, Eigen::SparseMatrix<double>& upper, Eigen::VectorXd& grad);
 
@@ -81,6 +90,7 @@ class SolveMonitor {
   SolverSummary& summary_;
   Clock::time_point start_ = Clock::now();
   long fold_rejections_ = 0;
+  long flip_rejections_ = 0;
   // Set by record() to stop the solve for a reason of the monitor's own.
   Status stop_status_ = Status::kInterrupted;
   std::string stop_message_;

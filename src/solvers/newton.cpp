@@ -2,10 +2,11 @@
 // of the Hessian far from the solution, on the exact Hessian near it. Each
 // Newton system is first solved by CG preconditioned with the last
 // factorisation, and factorised anew only when CG needs too many iterations;
-// indefinite exact Hessians fall back to the projected one (fixed vertices,
-// until it stalls) or are shifted by a ladder from the exact Hessian's
-// resolution up (rigid motions: from a rotation scale ∝ ‖∇E‖); Armijo
-// backtracking that judges steps by ‖∇E‖ where E no longer resolves them.
+// indefinite exact Hessians fall back to the projected one until it stalls,
+// then are shifted by a ladder from the exact Hessian's resolution up (rigid
+// motions: from a rotation scale ∝ ‖∇E‖); Armijo backtracking that judges
+// steps by ‖∇E‖ where E no longer resolves them and rejects steps that turn
+// a face over.
 // The design and the measurements behind it: docs/backends.md, "newton".
 
 #include <algorithm>
@@ -99,10 +100,12 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   // Whether the exact Hessian has a rigid near-null space (rigid_modes.h).
   const bool rigid_modes = has_rigid_modes(monitor.path(), x);
   // The phase (projected Hessian first). An exact Hessian that is not
-  // positive definite is shifted (the ladder) rather than replaced by the
-  // projected one when the phase does not fall back: always with rigid
-  // modes, with the shells pinned once the projected phase has stalled.
-  HessianPhase phase(!rigid_modes);
+  // positive definite sends it back to projected: with fixed vertices at the
+  // first failed factorisation; with rigid modes, whose near-null space makes
+  // H indefinite near any iterate, only when H + τI also fails at the
+  // ladder's next rung (the rotations' scale). Once the projected phase has
+  // stalled the exact Hessian is shifted by the ladder for good.
+  HessianPhase phase;
   const double radius = rms_radius(monitor.path().shells(x).front());
   double shift = 0.0, shift_decrease = 0.25;
   // Assembles the phase's Hessian; returns β, the smallest shift: the
@@ -144,7 +147,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
         const CgStop stop = reused_factor_step(monitor, cholesky, hessian, shift, grad, forcing, direction);
         if (stop == CgStop::kResidual) return true;
         // With fixed vertices negative curvature of the exact H means it is indefinite.
-        if (stop == CgStop::kNegativeCurvature && phase.exact() && phase.falls_back()) return false;
+        if (stop == CgStop::kNegativeCurvature && phase.exact() && phase.falls_back() && !rigid_modes) return false;
       }
       factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, ladder_floor(), attempts);
       if (factor_ready) direction = monitor.linear_algebra([&] { return Eigen::VectorXd(-cholesky.solve(grad)); });
@@ -153,9 +156,9 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     bool solved = false;
     if (phase.exact()) {
       shift = std::max(beta, shift * shift_decrease);
-      // With fixed vertices an exact Hessian that is not positive definite is
-      // indefinite (no rigid mode to blame): this step uses the projected one.
-      solved = solve_system(phase.falls_back() ? 1 : kMaxShiftIncreases);
+      // An exact Hessian that is not positive definite (with rigid modes: not
+      // even shifted by their scale) is indefinite: this step uses the projected one.
+      solved = solve_system(phase.falls_back() ? (rigid_modes ? 2 : 1) : kMaxShiftIncreases);
       if (!solved) {
         phase.indefinite(gradient_norm);
         beta = assemble();
@@ -183,7 +186,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     double trial_energy = 0.0, trial_gradient_norm = -1.0;  // < 0: not evaluated
     for (int backtrack = 0; backtrack < kMaxBacktracks && !accepted; ++backtrack) {
       trial = x + step * direction;
-      trial_energy = monitor.energy(trial);
+      trial_energy = monitor.step_energy(x, trial);
       trial_gradient_norm = -1.0;
       if (std::isfinite(trial_energy) && trial_energy < energy && trial_energy <= energy + kArmijo * step * slope) {
         accepted = true;

@@ -71,9 +71,10 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
   const LinearMap precondition = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
     preconditioner->apply(in, out, threads);
   };
-  // With rigid modes an exact Hessian is indefinite anyway (their near-null
-  // space), and Steihaug CG handles it: the phase does not fall back there.
-  HessianPhase phase(!has_rigid_modes(path, x));
+  // With rigid modes a shell block of the exact Hessian needs a shift anyway
+  // (their near-null space): there only a poor exact step sends the phase back.
+  const bool rigid_modes = has_rigid_modes(path, x);
+  HessianPhase phase;
   double radius = 0.0;  // 0: not yet set
   // Assembles the phase's Hessian at x and updates the product and the preconditioner; false when a shell
   // block could not be made positive definite.
@@ -112,7 +113,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
 
     if (new_iterate) {
       if (!assemble()) return block_failure();
-      if (phase.exact() && phase.falls_back() && preconditioner->shifted()) {
+      if (phase.exact() && phase.falls_back() && !rigid_modes && preconditioner->shifted()) {
         // A shell block of the exact Hessian is not positive definite, so
         // neither is the Hessian: as newton after a failed factorisation,
         // this iteration steps with the projected one (docs/stability.md,
@@ -134,7 +135,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
     // The ratio ρ of actual to predicted decrease of the step cg (−∞: E = +∞ there or no predicted decrease).
     const auto decrease_ratio = [&] {
       trial = x + cg.step;
-      trial_energy = monitor.energy(trial);
+      trial_energy = monitor.step_energy(x, trial);
       trial_grad.resize(0);
       const double predicted = -cg.model, actual = energy - trial_energy;
       if (!std::isfinite(trial_energy) || !(predicted > 0)) return -std::numeric_limits<double>::infinity();

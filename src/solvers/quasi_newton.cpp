@@ -213,8 +213,10 @@ QuasiNewtonResult minimize_quasi_newton(const Objective& objective, InverseHessi
 
     const VectorXd direction = -inverse_hessian.apply(grad);
     const LineFunction phi = [&](double t, double* slope) {
-      if (!slope) return objective.value(x + t * direction);
-      trial = x + t * direction;
+      const VectorXd point = x + t * direction;
+      if (objective.step_allowed && !objective.step_allowed(x, point)) return std::numeric_limits<double>::infinity();
+      if (!slope) return objective.value(point);
+      trial = point;
       const double value = objective.value_and_gradient(trial, trial_grad);
       *slope = trial_grad.dot(direction);
       return value;
@@ -261,7 +263,8 @@ namespace {
 void minimize_with(SolveMonitor& monitor, const SolverOptions& options, VectorXd& x,
                    InverseHessianApproximation& inverse_hessian) {
   const Objective objective{[&](const VectorXd& p) { return monitor.energy(p); },
-                            [&](const VectorXd& p, VectorXd& g) { return monitor.gradient(p, g); }};
+                            [&](const VectorXd& p, VectorXd& g) { return monitor.gradient(p, g); },
+                            [&](const VectorXd& from, const VectorXd& to) { return !monitor.flips_a_face(from, to); }};
   QuasiNewtonControl control;
   control.tolerance = monitor.tolerance();
   control.max_iterations = options.max_iterations;

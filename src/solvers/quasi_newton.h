@@ -55,6 +55,9 @@ std::unique_ptr<InverseHessianApproximation> make_dense_dfp(Eigen::Index unknown
 struct Objective {
   std::function<double(const Eigen::VectorXd&)> value;
   std::function<double(const Eigen::VectorXd&, Eigen::VectorXd&)> value_and_gradient;
+  /// Whether a step from the first point to the second may be taken (unset:
+  /// every step); a line search sees E = +∞ at a trial point it forbids.
+  std::function<bool(const Eigen::VectorXd&, const Eigen::VectorXd&)> step_allowed;
 };
 
 struct QuasiNewtonControl {
