@@ -117,10 +117,10 @@ TEST(FlipRejection, AStepThatTurnsAFaceByMoreThanARightAngleIsOutsideTheLineSear
 
 // The coarsest two levels of the plate rolled up (98 and 327 vertices, K = 2,
 // no fixed vertices). From the linear interpolation, whose middle shell is
-// compressed 14-fold in area, newton's first unit step turned 17 edges past
-// 120° and it stopped at the fold barrier with E = 3.77 (100 times the
-// minimum); newton-cg on the finer one at E = 1.11. Now both reach one
-// verified minimum, far from any fold.
+// compressed, newton's first unit step turned rows of faces over and it
+// stopped at the fold barrier (docs/folds.md, "Steps that flip a face"), as
+// newton-cg did on the 98-vertex level. Now both reach one verified minimum,
+// far from any fold.
 TEST(FlipRejection, TheCoarsePlateLevelsConvergeToOneMinimumAwayFromFolds) {
   using namespace test_support;
   const Scene plate = bundled_scene("plate/plate4SD.ply", "plate/plate4SD_rolledA.ply");

@@ -183,19 +183,31 @@ bool SolveMonitor::should_stop(const IterationRecord& record) {
   return true;
 }
 
-bool SolveMonitor::flips_a_face(const Eigen::VectorXd& x, const Eigen::VectorXd& trial) {
-  const std::vector<Vertices> from = energy_.shells(x), to = energy_.shells(trial);
+std::vector<Eigen::Vector3d> SolveMonitor::interior_face_normals(const Eigen::VectorXd& x) const {
+  const std::vector<Vertices> shells = energy_.shells(x);
   const Faces& faces = energy_.topology().faces;
-  const auto normal = [&](const Vertices& shell, int f) {  // unnormalised: only the sign of n·n' counts
-    const Eigen::Vector3d a = shell.row(faces(f, 0)), b = shell.row(faces(f, 1)), c = shell.row(faces(f, 2));
-    return Eigen::Vector3d((b - a).cross(c - a));
-  };
-  for (std::size_t s = 1; s + 1 < from.size(); ++s)
-    for (int f = 0; f < faces.rows(); ++f)
-      if (!(normal(from[s], f).dot(normal(to[s], f)) > 0.0)) {
-        ++flip_rejections_;
-        return true;
-      }
+  std::vector<Eigen::Vector3d> normals;
+  normals.reserve((shells.size() - 2) * static_cast<std::size_t>(faces.rows()));
+  for (std::size_t s = 1; s + 1 < shells.size(); ++s)
+    for (int f = 0; f < faces.rows(); ++f) {
+      const Eigen::Vector3d a = shells[s].row(faces(f, 0)), b = shells[s].row(faces(f, 1)),
+                            c = shells[s].row(faces(f, 2));
+      normals.push_back((b - a).cross(c - a));  // unnormalised: only the sign of n·n' counts
+    }
+  return normals;
+}
+
+bool SolveMonitor::flips_a_face(const Eigen::VectorXd& x, const Eigen::VectorXd& trial) {
+  if (flip_origin_.size() != x.size() || flip_origin_ != x) {
+    flip_origin_ = x;
+    origin_normals_ = interior_face_normals(x);
+  }
+  const std::vector<Eigen::Vector3d> normals = interior_face_normals(trial);
+  for (std::size_t i = 0; i < normals.size(); ++i)
+    if (!(origin_normals_[i].dot(normals[i]) > 0.0)) {
+      ++flip_rejections_;
+      return true;
+    }
   return false;
 }
 

@@ -6,6 +6,7 @@
 #include <exception>
 #include <memory>
 #include <string>
+#include <vector>
 #include <shellnewton/solver.h>
 
 namespace shellnewton::detail {
@@ -91,6 +92,12 @@ class SolveMonitor {
   Clock::time_point start_ = Clock::now();
   long fold_rejections_ = 0;
   long flip_rejections_ = 0;
+  // The unnormalised face normals of the interior shells at flip_origin_,
+  // the start of the steps flips_a_face judged last: a line search tries
+  // several steps from one point.
+  Eigen::VectorXd flip_origin_;
+  std::vector<Eigen::Vector3d> origin_normals_;
+  std::vector<Eigen::Vector3d> interior_face_normals(const Eigen::VectorXd& x) const;
   // Set by record() to stop the solve for a reason of the monitor's own.
   Status stop_status_ = Status::kInterrupted;
   std::string stop_message_;
