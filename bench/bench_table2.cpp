@@ -14,11 +14,15 @@
 //
 //   bench_table2 [--meshes sphere/unitSphere3.ply,sphere/sphere_PLY_0.ply] [--shells 2,3,5,9]
 //                [--gtol 1e-10] [--paper-criterion 1] [--threads 2] [--eta 1e-4] [--quick 0]
+//                [--backend newton] [--second-order-check 1]
 //                [--data DIR] [--out bench/results] [--name table2]
 //
 // A mesh is a file under DIR (the bundled data/) or ico:L, the icosphere of
 // level L (bench/icosphere.h, exactly symmetric in double precision).
 // --quick 1: the 162-vertex sphere and K + 1 <= 3 (name table2_quick).
+// --second-order-check 0 skips the end point's inertia check, a factorisation
+// of the whole path's Hessian (minutes on 10 242 vertices with K = 8): the
+// solves then end `stationary`, and the concentric optimum is the check.
 // Writes OUT/NAME.json and OUT/NAME.csv (plot_table2.py draws the chart),
 // stamped with commit, machine and date. Wall times are recorded; on a
 // shared machine they are not reliable.
@@ -96,18 +100,26 @@ std::pair<double, double> path_distance(const std::vector<Vertices>& path, const
   return worst;
 }
 
+struct SolveSettings {
+  Backend backend = Backend::kNewton;
+  bool second_order_check = true;
+  int threads = 2;
+};
+
 struct Solved {
   SolverSummary summary;
   Eigen::VectorXd x;
   double seconds = 0.0;
 };
 
-Solved solve_from_linear_interpolation(PathEnergy& path, double gtol, int threads) {
+Solved solve_from_linear_interpolation(PathEnergy& path, double gtol, const SolveSettings& settings) {
   Solved s;
   s.x = path.linear_interpolation();
   SolverOptions options;
+  options.backend = settings.backend;
   options.gradient_tolerance = gtol;
-  options.threads = threads;
+  options.threads = settings.threads;
+  options.second_order_check = settings.second_order_check;
   options.max_iterations = 100;
   const auto begin = Clock::now();
   s.summary = solve(path, options, s.x);
@@ -128,7 +140,7 @@ nlohmann::json summary_record(const Solved& s) {
 }
 
 nlohmann::json run_case(const UnitMesh& unit, int shells, bool shrinking, const Material& material, double gtol,
-                        bool paper_criterion, int threads) {
+                        bool paper_criterion, const SolveSettings& settings) {
   const int steps = shells - 1;
   const double r0 = shrinking ? 2.0 : 1.0, rK = shrinking ? 1.0 : 2.0;
   const Vertices& u = unit.mesh.vertices;
@@ -137,7 +149,7 @@ nlohmann::json run_case(const UnitMesh& unit, int shells, bool shrinking, const 
   const double concentric_seconds = std::chrono::duration<double>(Clock::now() - begin).count();
 
   PathEnergy path(unit.topology, r0 * u, rK * u, steps, material);
-  path.set_threads(threads);
+  path.set_threads(settings.threads);
   const Eigen::VectorXd xc = bench::concentric_unknowns(path, u, concentric.radii);
   Eigen::VectorXd gc;
   path.gradient(xc, gc);
@@ -169,7 +181,7 @@ nlohmann::json run_case(const UnitMesh& unit, int shells, bool shrinking, const 
     return record;
   }
 
-  const Solved tight = solve_from_linear_interpolation(path, gtol, threads);
+  const Solved tight = solve_from_linear_interpolation(path, gtol, settings);
   const std::vector<Vertices> solved_shells = path.shells(tight.x), concentric_shells = path.shells(xc);
   const auto [raw, aligned] = path_distance(solved_shells, concentric_shells, concentric.radii);
   const double e = tight.summary.path_energy;
@@ -184,7 +196,7 @@ nlohmann::json run_case(const UnitMesh& unit, int shells, bool shrinking, const 
   record["solve_vs_paper"] = (e - paper) / paper;
 
   if (paper_criterion) {
-    const Solved loose = solve_from_linear_interpolation(path, -1.0, threads);
+    const Solved loose = solve_from_linear_interpolation(path, -1.0, settings);
     const auto [loose_raw, loose_aligned] = path_distance(path.shells(loose.x), solved_shells, concentric.radii);
     record["paper_criterion_solve"] = summary_record(loose);
     record["paper_criterion_vs_tight"] = (loose.summary.path_energy - e) / e;
@@ -219,6 +231,8 @@ int main(int argc, char** argv) {
                                  {"threads", "2"},
                                  {"eta", "1e-4"},
                                  {"quick", "0"},
+                                 {"backend", "newton"},
+                                 {"second-order-check", "1"},
                                  {"data", SHELLNEWTON_DATA_DIR},
                                  {"out", SHELLNEWTON_SOURCE_DIR "/bench/results"},
                                  {"name", ""}});
@@ -242,6 +256,9 @@ int main(int argc, char** argv) {
     material.validate();
     const int threads = static_cast<int>(option_number("threads"));
     if (threads < 1 || threads > 1024) throw InputError("--threads must be 1..1024");
+    if (o["second-order-check"] != "0" && o["second-order-check"] != "1")
+      throw InputError("--second-order-check must be 0 or 1");
+    const SolveSettings solve_settings{backend_from_string(o["backend"]), o["second-order-check"] == "1", threads};
     std::vector<int> shells;
     for (const std::string& s : bench::split(o["shells"])) {
       if (s != "2" && s != "3" && s != "5" && s != "9") throw InputError("--shells: the paper has K + 1 = 2, 3, 5, 9 only");
@@ -256,7 +273,8 @@ int main(int argc, char** argv) {
                                {"lambda", material.lambda},
                                {"mu", material.mu},
                                {"eta", material.eta},
-                               {"backend", "newton"},
+                               {"backend", to_string(solve_settings.backend)},
+                               {"second_order_check", solve_settings.second_order_check},
                                {"start", "linear interpolation"}}},
                              {"cases", nlohmann::json::array()},
                              {"extrapolation", nlohmann::json::array()}};
@@ -267,7 +285,7 @@ int main(int argc, char** argv) {
       for (bool shrinking : {true, false}) {
         std::vector<StepsSample> solved_samples, concentric_samples;
         for (int s : shells) {
-          const nlohmann::json c = run_case(unit, s, shrinking, material, gtol, o["paper-criterion"] == "1", threads);
+          const nlohmann::json c = run_case(unit, s, shrinking, material, gtol, o["paper-criterion"] == "1", solve_settings);
           result["cases"].push_back(c);
           solved_samples.push_back({s - 1, c["solve"]["path_energy"].get<double>(), c["solve"]["iterations"].get<int>(),
                                     0.0, Status::kConverged});

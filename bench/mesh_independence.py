@@ -32,13 +32,13 @@ and on an irregular mesh of about 1100 nodes (eta = 0.001) and finds path energi
       distances are kept too. Shell 0 is 0 up to round-off;
       shell K is the interpolation error of the regular end mesh (its chords against
       the cylinder): the floor of the measure. Step energies from report.json;
-  (e) writes bench/results/mesh_independence.{json,csv,png,svg}.
+  (e) writes mesh_independence.{json,csv,png,svg} into --out (default bench/results).
 
 The generated meshes are deterministic (--seed) and are written only to the work
 folder (a temporary one unless --work is given), not into the repository.
 
     export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
-    /usr/bin/python3 bench/mesh_independence.py [--build build] [--ends A,B] [--work DIR]
+    /usr/bin/python3 bench/mesh_independence.py [--build build] [--ends A,B] [--work DIR] [--out DIR] [--quick]
 """
 import argparse
 import csv
@@ -70,7 +70,11 @@ parser.add_argument("--gtol", type=float, default=1e-8)
 parser.add_argument("--backend", default="newton")
 parser.add_argument("--threads", type=int, default=1)
 parser.add_argument("--work", help="folder for meshes and solves (default: a temporary one)")
+parser.add_argument("--out", default=str(root / "bench/results"), help="folder for the results and the chart")
+parser.add_argument("--quick", action="store_true", help="rolledA only, K = 2: exercises every step in seconds")
 args = parser.parse_args()
+if args.quick:
+    args.ends, args.steps = "A", 2
 
 
 # ---------------------------------------------------------------- PLY
@@ -303,7 +307,8 @@ result = {"stamp": stamp(), "paper": {"figure": 12, "relative_energy_difference"
           "parameters": {k: getattr(args, k) for k in ["eta", "steps", "gtol", "backend", "threads", "seed", "target"]},
           "rolled_map": "analytic cylinder of circumference 1 (radius 1/(2 pi)) applied to the irregular vertices",
           "work_folder": str(work), "meshes": meshes, "paths": paths, "rigid_gauge_check": gauge}
-out = root / "bench/results"
+out = pathlib.Path(args.out)
+out.mkdir(parents=True, exist_ok=True)
 json.dump(result, open(out / "mesh_independence.json", "w"), indent=1)
 with open(out / "mesh_independence.csv", "w", newline="") as f:
     s = result["stamp"]

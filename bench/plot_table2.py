@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """The paper's Table 2 against ours, from bench_table2's results (JSON): E_K
-against K (the paper's values, our Newton solve, our concentric optimum and
+against K (the paper's values, our solve, our concentric optimum and
 the K -> infinity extrapolation), the convergence |E_K - E_inf| in K on log
 axes, and the gap between the solve and the concentric optimum.
 
@@ -16,13 +16,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("results", nargs="+", help="table2.json first; more files add to the gap panel only")
-    parser.add_argument("-o", "--output", default="bench/results/table2.png")
-    args = parser.parse_args()
-    runs = [json.load(open(path)) for path in args.results]
+def figure(runs):
+    """The three panels from bench_table2's results: runs[0] the table, later ones add to the gap panel."""
     table = runs[0]
+    solver = table["settings"].get("backend", "newton")
     fig, (energy, trend, gap) = plt.subplots(1, 3, figsize=(15, 4.4))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
@@ -41,7 +38,7 @@ def main():
             colour = colours[(2 * i + (direction == "1->2")) % len(colours)]
             label = f"{n} vertices, r {direction}"
             energy.plot(k, [c["solve"]["path_energy"] for c in mine], marker=marker, color=colour, linestyle="none",
-                        label=label + ": newton")
+                        label=label + ": " + solver)
             energy.plot(k, [c["concentric"]["path_energy"] for c in mine], color=colour, linestyle="--", linewidth=1,
                         label=label + ": concentric")
             fit = next((f for f in table["extrapolation"] if f["mesh"] == mesh and f["direction"] == direction), None)
@@ -73,13 +70,22 @@ def main():
     gap.text(0.02, 0.04, "at 1e-17: at round-off (the icosahedron)", transform=gap.transAxes, fontsize=7)
     gap.set_xscale("log", base=2)
     gap.set_xlabel("K (steps)")
-    gap.set_ylabel("(E_concentric - E_newton) / E (quadratic estimate)")
+    gap.set_ylabel("(E_concentric - E_solved) / E (quadratic estimate)")
     gap.set_title("how far the optimum is from concentric")
     for axis in (energy, trend, gap):
         axis.grid(True, which="both", alpha=0.3)
-        axis.legend(fontsize=6)
+        if axis.get_legend_handles_labels()[0]:
+            axis.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(args.output, dpi=130)
+    return fig
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("results", nargs="+", help="table2.json first; more files add to the gap panel only")
+    parser.add_argument("-o", "--output", default="bench/results/table2.png")
+    args = parser.parse_args()
+    figure([json.load(open(path)) for path in args.results]).savefig(args.output, dpi=130)
     print(args.output)
 
 

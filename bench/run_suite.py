@@ -17,12 +17,16 @@ cannot rot: it asserts nothing about times, but exits with status 1 when a
 benchmark fails to run (non-zero exit, no output, far over its budget) or
 writes malformed output. Bad options: one line, exit status 1.
 
-Adding a benchmark (e.g. the paper's Table 2, a stability matrix): subclass
-Benchmark below with
+The sections: work-precision diagrams, iteration counts, Table 2, mesh
+independence (Fig. 12), scaling, the stability matrix (embedded from its own
+committed run, which is longer than this suite's plan) and the paper's
+criterion against a tight one. Adding a benchmark: subclass Benchmark below
+with
   plan(ctx)      -> the Runs (command line, time budget, the file it must
                     write) in the order they run,
   collect(ctx)   -> reads and checks their output (raise Malformed), writes
-                    the raw data (ctx.write_json / ctx.write_csv stamp it),
+                    the raw data (ctx.write_json / ctx.write_csv stamp it);
+                    what it returns is also in ctx.collected[name],
   sections(ctx, data) -> [(title, markdown)] for RESULTS.md (charts by
                     ctx.save_figure),
 and append an instance to BENCHMARKS: RESULTS.md holds the sections of the
@@ -89,6 +93,7 @@ class Context:
         self.threads = args.threads
         self.scenes = args.scenes.split(",") if args.scenes else None
         self.failures = []  # runs that failed, output that is malformed
+        self.collected = {}  # benchmark name -> what its collect() returned (later sections may use it)
         self.command_line = "/usr/bin/python3 bench/run_suite.py " + " ".join(sys.argv[1:])
         self.stamp = machine_stamp(self.build, self.threads, "quick" if self.quick else "full")
 
@@ -212,8 +217,8 @@ def require(record, keys, where):
             raise Malformed(f"{where}: '{key}' = {value!r} is not a finite number")
         if kind is int and not isinstance(value, int):
             raise Malformed(f"{where}: '{key}' = {value!r} is not an integer")
-        if kind is str and not isinstance(value, str):
-            raise Malformed(f"{where}: '{key}' = {value!r} is not a string")
+        if kind in (str, list, dict) and not isinstance(value, kind):
+            raise Malformed(f"{where}: '{key}' = {value!r} is not a {kind.__name__}")
 
 
 def fmt(value, digits=3):
@@ -274,13 +279,13 @@ class Scene:
 # iteration, the end-point check), in seconds.
 SCENES = {
     "hemisphere": Scene("scenes/hemisphere.toml", BACKENDS, "newton", 30, 8, 8),
-    "plate": Scene("scenes/plate.toml", BACKENDS, "newton", 90, 12, 8),  # newton: 40 iterations, 61 s shared
+    "plate": Scene("scenes/plate.toml", BACKENDS, "newton", 60, 12, 8),  # newton: 42 iterations, 20 s
     "finger": Scene("scenes/finger.toml", BACKENDS, "newton", 45, 18, 8),
-    "cactus": Scene("scenes/cactus.toml", BACKENDS, "newton", 75, 22, 15),  # newton: floor at 48 s shared
-    "sphere": Scene("scenes/sphere.toml", NO_PATH_FACTOR, "newton-cg", 90, 30, 20, second_order_check=False),
+    "cactus": Scene("scenes/cactus.toml", BACKENDS, "newton", 60, 22, 15),  # newton: floor at 19 s
+    "sphere": Scene("scenes/sphere.toml", NO_PATH_FACTOR, "newton-cg", 60, 30, 15, second_order_check=False),
 }
 # The finger at K = 4: small, and --levels auto makes two levels of it.
-QUICK_SCENES = {"finger": Scene("scenes/finger.toml", ["newton", "lbfgs"], "newton", 20, 8, 8, steps=4)}
+QUICK_SCENES = {"finger": Scene("scenes/finger.toml", ["newton", "lbfgs"], "newton", 15, 8, 8, steps=4)}
 LEVELS = ["1", "auto"]
 # Method runs go past the paper's criterion to show the convergence: to this
 # fraction of it (the budget usually ends the gradient-only runs first).
@@ -523,7 +528,284 @@ class WorkPrecision(Benchmark):
 
 
 # ---------------------------------------------------------------------------
-# 3. Scaling (bench_scale: icospheres r = 2 -> 1, newton-cg, the paper's criterion)
+# 3. Accuracy against the paper: Table 2 (bench_table2) and mesh independence
+# (mesh_independence.py, the paper's Fig. 12)
+
+# A solve of the sphere path must match the concentric optimum to this
+# (docs/accuracy.md: the optimum lies 1e-11 to 2e-10 below it on these meshes).
+CONCENTRIC_MATCH = 1e-8
+
+
+class Table2(Benchmark):
+    """The paper's Table 2 on two sphere resolutions (quick: the 162-vertex
+    sphere, K + 1 <= 3), by newton-cg without the end point's inertia check:
+    the independent concentric optimum is the check here (bench/concentric.h)."""
+    name = "table2"
+
+    def plan(self, ctx):
+        command = [ctx.exe("bench_table2"), "--backend", "newton-cg", "--second-order-check", "0",
+                   "--threads", str(ctx.threads), "--out", ctx.runs_dir, "--name", "table2"]
+        if ctx.quick:
+            command += ["--quick", "1"]
+        # bench_table2 has no time budget of its own: the suite's limit (twice the plan) stops it.
+        budget, allowance = (5, 5) if ctx.quick else (120, 30)
+        return [Run("table2", command, budget, allowance, os.path.join(ctx.runs_dir, "table2.json"))]
+
+    def collect(self, ctx):
+        data = ctx.load_run("table2.json")
+        require(data, {"cases": list, "extrapolation": list, "settings": dict}, "table2")
+        if not data["cases"]:
+            raise Malformed("table2: no cases")
+        for c in data["cases"]:
+            require(c, {"mesh": str, "vertices": int, "steps": int, "direction": str, "paper": float,
+                        "solve_vs_concentric": float, "solve_vs_paper": float}, "table2 case")
+            require(c["solve"], {"path_energy": float, "status": str}, "table2 case solve")
+            require(c["concentric"], {"path_energy": float}, "table2 case concentric")
+            if c["steps"] > 1 and abs(c["solve_vs_concentric"]) > CONCENTRIC_MATCH:
+                ctx.failures.append(f"table2: {c['mesh']} K = {c['steps']} {c['direction']}: the solve is "
+                                    f"{c['solve_vs_concentric']:+.2e} from the concentric optimum")
+        ctx.write_csv("table2.csv",
+                      ["mesh", "vertices", "steps", "direction", "paper", "concentric_energy", "solved_energy",
+                       "status", "iterations", "solve_vs_concentric", "solve_vs_paper",
+                       "max_distance_from_concentric_aligned", "paper_criterion_vs_tight",
+                       "paper_criterion_max_distance_aligned"],
+                      [[c["mesh"], c["vertices"], c["steps"], c["direction"], c["paper"],
+                        c["concentric"]["path_energy"], c["solve"]["path_energy"], c["solve"]["status"],
+                        c["solve"]["iterations"], c["solve_vs_concentric"], c["solve_vs_paper"],
+                        c.get("max_distance_from_concentric_aligned"), c.get("paper_criterion_vs_tight"),
+                        c.get("paper_criterion_max_distance_aligned")] for c in data["cases"]])
+        return data
+
+    def sections(self, ctx, data):
+        import plot_table2
+        s = data["settings"]
+        png, _ = ctx.save_figure(plot_table2.figure([data]), "table2")
+        rows = [[f"{c['mesh']} ({c['vertices']})", c["steps"] + 1, c["direction"], f"{c['paper']:.4f}",
+                 f"{c['solve']['path_energy']:.10f}", f"{c['concentric']['path_energy']:.10f}",
+                 f"{c['solve_vs_concentric']:+.1e}", fmt(c.get("max_distance_from_concentric_aligned")),
+                 f"{c['solve_vs_paper']:+.1e}", c["solve"]["status"], c["solve"]["iterations"]]
+                for c in data["cases"]]
+        fits = [[f["mesh"], f["direction"],
+                 f"{f['solved']['path_energy']:.8f} ± {fmt(f['solved']['error'])}" if f["solved"]["valid"] else "n/a",
+                 f"{f['solved']['order']:.2f}" if f["solved"]["valid"] else "n/a",
+                 f"{f['concentric']['path_energy']:.8f}" if f["concentric"].get("valid") else "n/a"]
+                for f in data["extrapolation"]]
+        worst = max((abs(c["solve_vs_concentric"]) for c in data["cases"] if c["steps"] > 1), default=0.0)
+        paper_gaps = {}
+        for c in data["cases"]:
+            paper_gaps.setdefault(c["vertices"], []).append(abs(c["solve_vs_paper"]))
+        text = [
+            "The paper's Table 2: discrete geodesics between concentric spheres of radius 2 and 1, both directions, "
+            f"λ = μ = {s['lambda']:g}, η = {s['eta']:g}, K + 1 = {s['shells']} shells, {s['backend']} from the "
+            f"linear interpolation to ‖∇E‖ ≤ {s['gtol']:g} (`bench_table2`). The independent reference: the best "
+            "path of concentric spheres, a minimisation over the K − 1 radii (bench/concentric.h); the optimum "
+            "itself lies a little below it, because a triangulated sphere is not exactly symmetric "
+            "(docs/accuracy.md). The solves must match it to "
+            f"{CONCENTRIC_MATCH:g} relative (the suite fails otherwise): here at most {worst:.1e}. The paper's "
+            "own values are for its own meshes; ours differ from them by "
+            + ", ".join(f"{fmt(min(d))} to {fmt(max(d))} ({n} vertices)" for n, d in paper_gaps.items())
+            + " relative. Distance: the largest vertex distance from the concentric shells after the best rigid "
+            "motion, relative to the radius. K → ∞: E_K ≈ E_∞ + c·K^−p through the last three K.",
+            "",
+            table(["mesh (vertices)", "K + 1", "r", "paper", "E solved", "E concentric", "solved vs concentric",
+                   "distance", "solved vs paper", "status", "iterations"], rows),
+            "",
+            table(["mesh", "r", "E_∞ (solved)", "order p", "E_∞ (concentric)"], fits),
+            "",
+            f"![Table 2]({ctx.rel(png)})",
+        ]
+        return [("Accuracy against the paper: Table 2", "\n".join(text))]
+
+
+class MeshIndependence(Benchmark):
+    """The paper's Fig. 12: the flat -> rolled plate on a regular and on an
+    irregular triangulation (bench/mesh_independence.py)."""
+    name = "mesh_independence"
+
+    def out(self, ctx):
+        return os.path.join(ctx.runs_dir, "mesh_independence")
+
+    def plan(self, ctx):
+        command = ["/usr/bin/python3", os.path.join(REPO, "bench", "mesh_independence.py"), "--build", ctx.build,
+                   "--threads", str(ctx.threads), "--out", self.out(ctx),
+                   "--work", os.path.join(ctx.work, "mesh_independence")] + (["--quick"] if ctx.quick else [])
+        budget, allowance = (15, 5) if ctx.quick else (180, 20)
+        return [Run("mesh independence", command, budget, allowance, os.path.join(self.out(ctx), "mesh_independence.json"))]
+
+    def collect(self, ctx):
+        data = load_json(os.path.join(self.out(ctx), "mesh_independence.json"))
+        require(data, {"paths": list, "parameters": dict, "meshes": dict}, "mesh independence")
+        if not data["paths"]:
+            raise Malformed("mesh independence: no paths")
+        for p in data["paths"]:
+            require(p, {"end": str, "relative_energy_difference": float, "shells": list}, "mesh independence path")
+            for name in ("regular", "irregular"):
+                require(p[name], {"path_energy": float, "status": str, "one_step_energy": float},
+                        f"mesh independence {name}")
+        ctx.write_csv("mesh_independence.csv",
+                      ["end", "mesh", "vertices", "status", "iterations", "path_energy", "one_step_energy",
+                       "relative_energy_difference", "max_shell_distance_aligned"],
+                      [[p["end"], name, data["meshes"][name]["vertices"], p[name]["status"], p[name]["iterations"],
+                        p[name]["path_energy"], p[name]["one_step_energy"], p["relative_energy_difference"],
+                        self.interior_distance(p)] for p in data["paths"] for name in ("regular", "irregular")])
+        return data
+
+    @staticmethod
+    def interior_distance(path):
+        """The largest aligned distance over the interior shells (shell K is the end meshes' own difference)."""
+        return max((s["max_distance"] for s in path["shells"][1:-1]), default=None)
+
+    def sections(self, ctx, data):
+        m, prm = data["meshes"], data["parameters"]
+        rows = []
+        for p in data["paths"]:
+            one_step = p["irregular"]["one_step_energy"] / p["regular"]["one_step_energy"] - 1
+            rows.append([f"rolled{p['end']}",
+                         f"{p['regular']['path_energy']:.8f} ({p['regular']['status']}, {p['regular']['iterations']})",
+                         f"{p['irregular']['path_energy']:.8f} ({p['irregular']['status']}, "
+                         f"{p['irregular']['iterations']})",
+                         f"{100 * p['relative_energy_difference']:+.1f} %", f"{100 * one_step:+.1f} %",
+                         fmt(self.interior_distance(p)), fmt(p["shells"][-1]["max_distance"])])
+        png = os.path.join(self.out(ctx), "mesh_independence.png")
+        text = [
+            f"The paper's Fig. 12: the flat plate rolled into a cylinder on a regular ({m['regular']['vertices']} "
+            f"vertices, angles {m['regular']['min_angle_deg']:.0f}°–{m['regular']['max_angle_deg']:.0f}°) and "
+            f"an irregular triangulation ({m['irregular']['vertices']} vertices, Poisson-disk sampling and "
+            f"Delaunay, angles {m['irregular']['min_angle_deg']:.0f}°–{m['irregular']['max_angle_deg']:.0f}°) "
+            "whose rolled state is the same analytic cylinder map; "
+            f"η = {prm['eta']:g}, K = {prm['steps']}, {prm['backend']} to ‖∇E‖ ≤ {prm['gtol']:g} "
+            "(bench/mesh_independence.py). The paper found the two path energies 18 % apart and the shapes alike. "
+            "Shell distance: irregular shell k's vertices against regular shell k at the same point of the flat "
+            "plate, after the best rigid motion, relative to the plate's size 1; the end shell's distance is the "
+            "regular mesh's own chord error, the floor of the measure. Cells: E (status, iterations).",
+            "",
+            table(["end", "E regular", "E irregular", "difference", "one step W[flat, rolled]",
+                   "largest interior shell distance", "end shell (floor)"], rows),
+            "",
+            f"![mesh independence]({ctx.rel(png)})",
+        ]
+        return [("Accuracy against the paper: mesh independence (Fig. 12)", "\n".join(text))]
+
+
+# ---------------------------------------------------------------------------
+# 5. Stability: the committed stability matrix (bench/stability_matrix.py),
+# embedded, not rerun: its 756 cells take about 18 minutes, more than this
+# suite's plan has left (docs/stability.md).
+
+STABILITY_MATRIX = os.path.join(REPO, "bench", "results", "stability_matrix", "stability_matrix.json")
+
+
+class Stability(Benchmark):
+    name = "stability"
+
+    def plan(self, ctx):
+        return []
+
+    def collect(self, ctx):
+        data = load_json(STABILITY_MATRIX)
+        require(data, {"stamp": dict, "cells": list}, STABILITY_MATRIX)
+        for cell in data["cells"]:
+            require(cell, {"scene": str, "size": str, "eta": str, "backend": str}, STABILITY_MATRIX + " cell")
+        return data
+
+    def sections(self, ctx, data):
+        import stability_matrix as sm
+        cells, stamp = data["cells"], data["stamp"]
+        backends = [b for b in BACKENDS if any(c["backend"] == b for c in cells)]
+        counts = {b: [0] * len(sm.CATEGORIES) for b in backends}
+        for c in cells:
+            counts[c["backend"]][sm.category(c)] += 1
+        fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
+        left = np.zeros(len(backends))
+        for k, (label, colour) in enumerate(sm.CATEGORIES):
+            widths = np.array([counts[b][k] for b in backends], float)
+            ax.barh(backends, widths, left=left, color=colour, label=label, edgecolor="white", linewidth=0.5)
+            left += widths
+        ax.invert_yaxis()
+        ax.set_xlabel("cells (scene × deformation size × η)")
+        ax.set_title(f"Stability matrix: where each solve ends (K = {stamp['steps']}, --gtol {stamp['gtol']}, "
+                     f"caps {stamp['max_time']} s / {stamp['max_iter']} iterations; matrix of commit "
+                     f"{stamp['commit']})", fontsize=9)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        png, _ = ctx.save_figure(fig, "stability")
+        ctx.write_csv("stability.csv", ["backend"] + [label for label, _ in sm.CATEGORIES],
+                      [[b] + counts[b] for b in backends])
+        folder = os.path.dirname(STABILITY_MATRIX)
+        text = [
+            f"Embedded from the committed matrix, not rerun by this suite (its {len(cells)} cells took "
+            f"{stamp['seconds']:.0f} s): made by `{stamp['command']}` at commit {stamp['commit']} on "
+            f"{stamp['date']} ({stamp['cores']} cores, {stamp['jobs']} cells at a time, one thread each). "
+            "Each cell is one `shellnewton solve` on a coarse mesh of a bundled scene, with the end shell as "
+            "given, half of it, or beyond it, and η from 1e-6 to 100; a cell counts as a minimum only when its "
+            "report says the end point's inertia was checked (docs/stability.md). Distinct minima of a "
+            "scene are told apart by their path energy: 'lowest' is the lowest any backend reached.",
+            "",
+            table(["backend"] + [label for label, _ in sm.CATEGORIES],
+                  [[b] + counts[b] for b in backends]),
+            "",
+            f"![stability matrix, summary]({ctx.rel(png)})",
+            "",
+            "Per backend, every cell (text: which minimum, or the status, and the iterations): "
+            + ", ".join(f"[{b}]({ctx.rel(os.path.join(folder, f'stability_matrix_{b}.png'))})" for b in backends)
+            + f"; the full table: [stability_matrix.md]({ctx.rel(os.path.join(folder, 'stability_matrix.md'))}).",
+        ]
+        return [("Stability", "\n".join(text))]
+
+
+# ---------------------------------------------------------------------------
+# 6. The paper's criterion against a tight one: from the work-precision runs
+# (the first iterate meeting ‖∇E‖² < 1e-8·K·n) and from Table 2.
+
+class PaperCriterion(Benchmark):
+    name = "paper_criterion"
+
+    def plan(self, ctx):
+        return []
+
+    def collect(self, ctx):
+        rows = []
+        wp = ctx.collected.get("work_precision")
+        for r in (wp or {}).get("runs", []):
+            point = next((p for p in r["history"] if p["finest"] and p["gradient_norm"] < r["paper_gradient_tolerance"]),
+                         None)
+            if point is not None and "energy_error" in point:
+                rows.append(["work_precision", r["scene_name"], r["vertices"], r["steps"], WorkPrecision.label(r),
+                             point["iteration"], point["seconds"], point["energy_error"], point["vertex_error"]])
+        for c in (ctx.collected.get("table2") or {}).get("cases", []):
+            if "paper_criterion_solve" in c:
+                rows.append(["table2", f"sphere {c['direction']} ({c['mesh']})", c["vertices"], c["steps"],
+                             c["paper_criterion_solve"].get("status", ""), c["paper_criterion_solve"]["iterations"],
+                             c["paper_criterion_solve"]["wall_seconds"], c["paper_criterion_vs_tight"],
+                             c["paper_criterion_max_distance_aligned"]])
+        ctx.write_csv("paper_criterion.csv", ["source", "scene", "vertices", "steps", "method", "iteration",
+                                              "seconds", "energy_error", "vertex_error"], rows)
+        return rows
+
+    def sections(self, ctx, rows):
+        if not rows:
+            return [("The paper's criterion against a tight one",
+                     "No run of this suite met the paper's criterion (or work_precision and table2 did not run).")]
+        wp = [[r[1], r[2], r[3], r[4], r[5], fmt(r[6]), fmt(r[7]), fmt(r[8])] for r in rows if r[0] == "work_precision"]
+        t2 = [[r[1], r[2], r[3], r[5], f"{r[7]:+.1e}", fmt(r[8])] for r in rows if r[0] == "table2"]
+        text = [
+            "The paper stops at ‖∇E‖² < 1e-8·K·n. How far that leaves E and the shells from the minimum: for every "
+            "work-precision run that met it, at the first iterate that did (section 1's circles), the relative "
+            "error of E and the largest vertex distance over the shell size against the scene's reference; "
+            "for Table 2, a second solve from the linear interpolation stopped by the paper's criterion, against "
+            "the tight solve (signed: E above the tight one is positive; distance after the best rigid motion, "
+            "relative to the radius).",
+            "",
+        ]
+        if wp:
+            text += [table(["scene", "vertices", "K", "method", "iteration", "s", "E error", "vertex error"], wp), ""]
+        if t2:
+            text += [table(["Table 2 path", "vertices", "K", "iterations", "E − E tight (relative)",
+                            "shell distance"], t2), ""]
+        return [("The paper's criterion against a tight one", "\n".join(text))]
+
+
+# ---------------------------------------------------------------------------
+# 4. Scaling (bench_scale: icospheres r = 2 -> 1, newton-cg, the paper's criterion)
 
 # The icosphere's linear interpolation already meets the paper's criterion
 # (bench_scale at levels 3-5: 0 iterations), so the scaling runs to an
@@ -538,36 +820,46 @@ class Scaling(Benchmark):
     name = "scaling"
 
     def design(self, ctx):
-        """The sweeps: icosphere levels at one K, K at one level; a cap in seconds per case."""
+        """Per backend, the sweeps: icosphere levels at one K, K at one level; a cap in seconds per case."""
         if ctx.quick:
-            return {"levels": [2, 3], "level_steps": 4, "steps": [2, 4, 8], "steps_level": 2,
-                    "caps": {}, "cap": 10}
-        # Levels 3..6: 642 to 40 962 vertices; K 2..32 at 2 562 vertices.
-        return {"levels": [3, 4, 5, 6], "level_steps": 8, "steps": [2, 4, 8, 16, 32], "steps_level": 4,
-                "caps": {(5, 8): 60, (6, 8): 150, (4, 16): 40, (4, 32): 80, (4, 8): 30, (4, 4): 15}, "cap": 15}
+            return {"newton-cg": {"levels": [2, 3], "level_steps": 4, "steps": [2, 4, 8], "steps_level": 2,
+                                  "caps": {}, "cap": 5}}
+        return {
+            # Levels 3..6: 642 to 40 962 vertices; K 2..32 at 2 562 vertices.
+            "newton-cg": {"levels": [3, 4, 5, 6], "level_steps": 8, "steps": [2, 4, 8, 16, 32], "steps_level": 4,
+                          "caps": {(5, 8): 40, (6, 8): 90, (4, 16): 30, (4, 32): 40, (4, 8): 20}, "cap": 15},
+            # newton factorises the whole path's Hessian: 20 s at 2 562 vertices and K = 8 already, so its
+            # sweeps stop there (docs/memory.md, docs/scaling.md).
+            "newton": {"levels": [2, 3, 4], "level_steps": 8, "steps": [2, 4, 8], "steps_level": 3,
+                       "caps": {(4, 8): 45}, "cap": 15},
+        }
 
     def cases(self, ctx):
-        d = self.design(ctx)
-        pairs = [(level, d["level_steps"]) for level in d["levels"]]
-        pairs += [(d["steps_level"], k) for k in d["steps"] if (d["steps_level"], k) not in pairs]
-        return [(level, k, d["caps"].get((level, k), d["cap"])) for level, k in pairs]
+        """(backend, level, K, cap) in the order they run."""
+        cases = []
+        for backend, d in self.design(ctx).items():
+            pairs = [(level, d["level_steps"]) for level in d["levels"]]
+            pairs += [(d["steps_level"], k) for k in d["steps"] if (d["steps_level"], k) not in pairs]
+            cases += [(backend, level, k, d["caps"].get((level, k), d["cap"])) for level, k in pairs]
+        return cases
 
     def plan(self, ctx):
         exe = ctx.exe("bench_scale")
-        return [Run(f"scale level {level} K {k}",
-                    [exe, "--levels", str(level), "--steps", str(k), "--backends", "newton-cg",
+        return [Run(f"scale {backend} level {level} K {k}",
+                    [exe, "--levels", str(level), "--steps", str(k), "--backends", backend,
                      "--gtol", repr(SCALE_GTOL), "--second-order-check", "0",
                      "--threads", str(ctx.threads), "--minutes", repr(cap / 60.0), "--out", ctx.runs_dir,
-                     "--name", f"scale_{level}_{k}"], cap, 8, os.path.join(ctx.runs_dir, f"scale_{level}_{k}.json"))
-                for level, k, cap in self.cases(ctx)]
+                     "--name", f"scale_{backend}_{level}_{k}"], cap, 8,
+                    os.path.join(ctx.runs_dir, f"scale_{backend}_{level}_{k}.json"))
+                for backend, level, k, cap in self.cases(ctx)]
 
     def collect(self, ctx):
         d = self.design(ctx)
         records = []
-        for level, k, cap in self.cases(ctx):
-            where = f"bench_scale level {level} K {k}"
+        for backend, level, k, cap in self.cases(ctx):
+            where = f"bench_scale {backend} level {level} K {k}"
             try:
-                loaded = ctx.load_run(f"scale_{level}_{k}.json")
+                loaded = ctx.load_run(f"scale_{backend}_{level}_{k}.json")
                 if not isinstance(loaded, list) or len(loaded) != 1:
                     raise Malformed(f"{where}: not one case")
                 r = loaded[0]
@@ -579,8 +871,9 @@ class Scaling(Benchmark):
             except Malformed as e:
                 ctx.failures.append(f"scaling: {e}")
                 continue
-            r["in_vertex_sweep"] = k == d["level_steps"]
-            r["in_steps_sweep"] = level == d["steps_level"]
+            r["backend"] = backend
+            r["in_vertex_sweep"] = k == d[backend]["level_steps"]
+            r["in_steps_sweep"] = level == d[backend]["steps_level"]
             r["cap_seconds"] = cap
             r["seconds_per_iteration"] = r["timings"]["total"] / max(r["iterations"], 1)
             records.append(r)
@@ -604,64 +897,74 @@ class Scaling(Benchmark):
         quantities = [("seconds_per_iteration", "time per iteration [s]", 1.0, False),
                       ("wall_seconds", "time to solution [s]", 1.0, True),
                       ("peak_rss_bytes", "peak resident memory [MB]", 1e-6, False)]
-        vertex_cases = sorted((r for r in records if r["in_vertex_sweep"]), key=lambda r: r["vertices"])
-        steps_cases = sorted((r for r in records if r["in_steps_sweep"]), key=lambda r: r["steps"])
-        if not vertex_cases or not steps_cases:
-            return [("Scaling", "No sweep has a case that ran (see the failures above).")]
-        sweeps = [("vertices", vertex_cases, f"vertices per shell (K = {vertex_cases[0]['steps']})"),
-                  ("steps", steps_cases, f"K ({steps_cases[0]['vertices']} vertices per shell)")]
+        backends = [b for b in self.design(ctx) if any(r["backend"] == b for r in records)]
+        if not backends:
+            return [("Scaling", "No case ran (see the failures above).")]
+        sweeps = [("vertices", "in_vertex_sweep", "vertices per shell", "K"),
+                  ("steps", "in_steps_sweep", "K (steps)", "vertices")]
         fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), constrained_layout=True)
         fits = []
-        for row, (xkey, cases, xlabel) in enumerate(sweeps):
+        for row, (xkey, sweep, xlabel, fixed) in enumerate(sweeps):
             for col, (key, label, scale, converged_only) in enumerate(quantities):
                 ax = axes[row][col]
-                use = [r for r in cases if r["status"] in ("converged", "stationary") or not converged_only]
-                x = np.array([r[xkey] for r in use], float)
-                y = np.array([r[key] * scale for r in use], float)
-                ax.loglog(x, y, "o", color="C1", label="newton-cg")
-                others = [r for r in cases if r not in use]
-                if others:
-                    ax.loglog([r[xkey] for r in others], [r[key] * scale for r in others], "x", color="C3",
-                              label="not converged within its cap")
-                fit = self.exponent(x, y)
-                if fit is not None:
-                    grid = np.geomspace(x.min(), x.max(), 20)
-                    ax.loglog(grid, np.exp(fit[1]) * grid ** fit[0], "--", color="C1", linewidth=1,
-                              label=f"fit: exponent {fit[0]:.2f}")
-                fits.append([xkey, label, None if fit is None else fit[0], len(x)])
-                for axis, values in ((ax.xaxis, x), (ax.yaxis, y)):
-                    axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
-                    # Minor ticks labelled only within a decade, where there are no major ones to read.
-                    narrow = len(values) > 0 and values.max() < 10 * values.min()
-                    axis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g") if narrow
-                                             else matplotlib.ticker.NullFormatter())
-                if xkey == "steps":  # few K, each worth reading
-                    ax.xaxis.set_major_locator(matplotlib.ticker.FixedLocator([r["steps"] for r in cases]))
+                every_x = []
+                for backend in backends:
+                    cases = sorted((r for r in records if r[sweep] and r["backend"] == backend),
+                                   key=lambda r: r[xkey])
+                    if not cases:
+                        continue
+                    colour = COLORS.get(backend, "k")
+                    use = [r for r in cases if r["status"] in ("converged", "stationary") or not converged_only]
+                    x = np.array([r[xkey] for r in use], float)
+                    y = np.array([r[key] * scale for r in use], float)
+                    every_x += [r[xkey] for r in cases]
+                    fixed_value = cases[0]["steps" if fixed == "K" else "vertices"]
+                    ax.loglog(x, y, "o", color=colour, label=f"{backend} ({fixed} = {fixed_value})")
+                    others = [r for r in cases if r not in use]
+                    if others:
+                        ax.loglog([r[xkey] for r in others], [r[key] * scale for r in others], "x", color=colour,
+                                  label=f"{backend}: not converged within its cap")
+                    fit = self.exponent(x, y)
+                    if fit is not None:
+                        grid = np.geomspace(x.min(), x.max(), 20)
+                        ax.loglog(grid, np.exp(fit[1]) * grid ** fit[0], "--", color=colour, linewidth=1,
+                                  label=f"{backend} fit: exponent {fit[0]:.2f}")
+                    fits.append([backend, xkey, label, None if fit is None else fit[0], len(x)])
+                    for axis, values in ((ax.xaxis, x), (ax.yaxis, y)):
+                        axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+                        # Minor ticks labelled only within a decade, where there are no major ones to read.
+                        narrow = len(values) > 0 and values.max() < 10 * values.min()
+                        axis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g") if narrow
+                                                 else matplotlib.ticker.NullFormatter())
+                if xkey == "steps" and every_x:  # few K, each worth reading
+                    ax.xaxis.set_major_locator(matplotlib.ticker.FixedLocator(sorted(set(every_x))))
                     ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
                 ax.tick_params(which="minor", labelsize=7)
                 ax.set_xlabel(xlabel)
                 ax.set_ylabel(label)
                 ax.grid(True, which="both", alpha=0.25)
-                ax.legend(fontsize=8)
-        fig.suptitle(f"Icosphere paths r = 2 → 1 (η = 1e-4, no fixed vertices), newton-cg to ‖∇E‖ ≤ {SCALE_GTOL:g} "
+                ax.legend(fontsize=7)
+        fig.suptitle(f"Icosphere paths r = 2 → 1 (η = 1e-4, no fixed vertices) to ‖∇E‖ ≤ {SCALE_GTOL:g} "
                      f"({ctx.stamp['threads']} thread(s), load {ctx.stamp['load_average_start']} at start)",
                      fontsize=11)
         png, _ = ctx.save_figure(fig, "scaling")
-        rows = [[r["vertices"], r["steps"], r["unknowns"], r["status"], r["iterations"],
+        rows = [[r["backend"], r["vertices"], r["steps"], r["unknowns"], r["status"], r["iterations"],
                  fmt(r["seconds_per_iteration"]), fmt(r["wall_seconds"]), fmt(r["cpu_seconds"]),
                  fmt(r["peak_rss_bytes"] / 1e6), fmt(r["cap_seconds"])] for r in records]
         text = [
-            "bench_scale, one process per case (peak memory from `wait4`), newton-cg from the linear "
-            f"interpolation to ‖∇E‖ ≤ {SCALE_GTOL:g} (the linear interpolation of these spheres already meets "
-            "the paper's criterion), without the end point's second-order check (status `stationary`), each "
-            "case capped (then status `interrupted`). Exponents: least-squares slopes in log-log over the cases "
-            "drawn (time to solution: cases that met the tolerance only).",
+            "bench_scale, one process per case (peak memory from `wait4`), from the linear interpolation to "
+            f"‖∇E‖ ≤ {SCALE_GTOL:g} (the linear interpolation of these spheres already meets the paper's "
+            "criterion), without the end point's second-order check (status `stationary`), each case capped "
+            "(then status `interrupted`). newton-cg, and newton on the smaller sizes: newton factorises the "
+            "Hessian of the whole path (ipopt and kinsol too), whose fill grows faster than the unknowns; dfp "
+            f"and lbfgs do not reach {SCALE_GTOL:g} within such caps. Exponents: least-squares slopes in log-log "
+            "over the cases drawn (time to solution: cases that met the tolerance only).",
             "",
-            table(["vertices", "K", "unknowns", "status", "iterations", "s/iteration", "wall s", "CPU s",
+            table(["backend", "vertices", "K", "unknowns", "status", "iterations", "s/iteration", "wall s", "CPU s",
                    "peak MB", "cap s"], rows),
             "",
-            table(["against", "quantity", "fitted exponent", "cases"],
-                  [[s, q, "n/a" if p is None else f"{p:.2f}", n] for s, q, p, n in fits]),
+            table(["backend", "against", "quantity", "fitted exponent", "cases"],
+                  [[b, s, q, "n/a" if p is None else f"{p:.2f}", n] for b, s, q, p, n in fits]),
             "",
             f"![scaling]({ctx.rel(png)})",
         ]
@@ -669,7 +972,7 @@ class Scaling(Benchmark):
 
 
 # The suite: RESULTS.md holds these benchmarks' sections, in this order.
-BENCHMARKS = [WorkPrecision(), Scaling()]
+BENCHMARKS = [WorkPrecision(), Table2(), MeshIndependence(), Scaling(), Stability(), PaperCriterion()]
 
 
 def execute(ctx, run, env):
@@ -797,7 +1100,8 @@ def main():
             if run.error:
                 failures.append(f"{run.name}: {run.error}")
         try:
-            sections += benchmark.sections(ctx, benchmark.collect(ctx))
+            ctx.collected[benchmark.name] = benchmark.collect(ctx)
+            sections += benchmark.sections(ctx, ctx.collected[benchmark.name])
         except Malformed as e:
             failures.append(f"{benchmark.name}: malformed output: {e}")
             print(f"run_suite.py: {benchmark.name}: malformed output: {e}", file=sys.stderr)
