@@ -97,6 +97,10 @@ class Context:
         self.command_line = "/usr/bin/python3 bench/run_suite.py " + " ".join(sys.argv[1:])
         self.stamp = machine_stamp(self.build, self.threads, "quick" if self.quick else "full")
 
+    def shared_machine(self):
+        """Whether the load at the start says that something else was running."""
+        return self.stamp["load_average_start"] > 0.5 * (self.stamp["cores"] or 1)
+
     def make_folders(self):
         for folder in (self.out, self.work, self.runs_dir, self.logs):
             os.makedirs(folder, exist_ok=True)
@@ -446,8 +450,9 @@ class WorkPrecision(Benchmark):
             ax.grid(True, which="major", alpha=0.3)
         axes[0].set_ylabel("error (circles: the paper's criterion met)")
         axes[2].legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+        shared = "shared machine: " if ctx.shared_machine() else ""
         fig.suptitle(f"{scene}: {ref['vertices']} vertices, K = {ref['steps']}, "
-                     f"E* = {ref['path_energy']:.10g} (shared machine: {ctx.stamp['threads']} thread(s), "
+                     f"E* = {ref['path_energy']:.10g} ({shared}{ctx.stamp['threads']} thread(s), "
                      f"load {ctx.stamp['load_average_start']} at start)", fontsize=11)
         return ctx.save_figure(fig, f"work_precision_{scene}")
 
@@ -907,7 +912,7 @@ class Scaling(Benchmark):
         for row, (xkey, sweep, xlabel, fixed) in enumerate(sweeps):
             for col, (key, label, scale, converged_only) in enumerate(quantities):
                 ax = axes[row][col]
-                every_x = []
+                every_x, every_y = [], []
                 for backend in backends:
                     cases = sorted((r for r in records if r[sweep] and r["backend"] == backend),
                                    key=lambda r: r[xkey])
@@ -930,12 +935,13 @@ class Scaling(Benchmark):
                         ax.loglog(grid, np.exp(fit[1]) * grid ** fit[0], "--", color=colour, linewidth=1,
                                   label=f"{backend} fit: exponent {fit[0]:.2f}")
                     fits.append([backend, xkey, label, None if fit is None else fit[0], len(x)])
-                    for axis, values in ((ax.xaxis, x), (ax.yaxis, y)):
-                        axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
-                        # Minor ticks labelled only within a decade, where there are no major ones to read.
-                        narrow = len(values) > 0 and values.max() < 10 * values.min()
-                        axis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g") if narrow
-                                                 else matplotlib.ticker.NullFormatter())
+                    every_y += list(y)
+                for axis, values in ((ax.xaxis, np.array(every_x, float)), (ax.yaxis, np.array(every_y, float))):
+                    axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+                    # Minor ticks labelled only within a decade, where there are no major ones to read.
+                    narrow = len(values) > 0 and values.max() < 10 * values.min()
+                    axis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g") if narrow
+                                             else matplotlib.ticker.NullFormatter())
                 if xkey == "steps" and every_x:  # few K, each worth reading
                     ax.xaxis.set_major_locator(matplotlib.ticker.FixedLocator(sorted(set(every_x))))
                     ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
@@ -1000,6 +1006,17 @@ def execute(ctx, run, env):
     run.seconds = time.monotonic() - start
 
 
+def remove_stale(ctx, since):
+    """After a whole suite: the per-run output and logs that this run did not write (benchmarks renamed or
+    dropped since), so that the folder holds one run's results only."""
+    for folder in (ctx.runs_dir, ctx.logs):
+        for root, _, names in os.walk(folder):
+            for name in names:
+                path = os.path.join(root, name)
+                if os.path.getmtime(path) < since:
+                    os.remove(path)
+
+
 def write_report(ctx, sections, runs, failures, total_seconds):
     planned = sum(r.planned for r in runs)
     lines = [
@@ -1010,7 +1027,7 @@ def write_report(ctx, sections, runs, failures, total_seconds):
         f"The suite took {total_seconds:.0f} s (planned at most {planned:.0f} s).",
         "",
     ]
-    if ctx.stamp["load_average_start"] > 0.5 * (ctx.stamp["cores"] or 1):
+    if ctx.shared_machine():
         lines += ["**The machine was shared during this run** (load average above): wall times are not reliable; "
                   "iteration and evaluation counts, energies and gradient norms are.", ""]
     if failures:
@@ -1106,6 +1123,8 @@ def main():
             failures.append(f"{benchmark.name}: malformed output: {e}")
             print(f"run_suite.py: {benchmark.name}: malformed output: {e}", file=sys.stderr)
     elapsed = time.monotonic() - started
+    if not args.only and not args.scenes:
+        remove_stale(ctx, time.time() - elapsed)
     write_report(ctx, sections, runs, failures, elapsed)
     print(f"wrote {ctx.report} and {ctx.out}/ in {elapsed:.0f} s")
     if failures:
