@@ -11,11 +11,13 @@ Full mode (the default) writes bench/RESULTS.md and bench/results/suite/ and
 plans at most 45 minutes on a 2-core machine (each run gets a time budget,
 passed to it as --max-time or a cap; the plan is printed first, --plan
 prints only it); --quick (the finger at K = 4, newton and lbfgs, small
-icospheres; at most 3 minutes) writes into BUILD/suite-quick/ and is what
-CI runs (the CTest test bench_suite_quick, label suite) so that the driver
-cannot rot: it asserts nothing about times, but exits with status 1 when a
-benchmark fails to run (non-zero exit, no output, far over its budget) or
-writes malformed output. Bad options: one line, exit status 1.
+icospheres, Table 2 on 162 vertices, Fig. 12 with K = 2; at most 3 minutes)
+writes into BUILD/suite-quick/ and is what CI runs (the CTest test
+bench_suite_quick, label suite) so that the driver cannot rot: it asserts
+nothing about times, but exits with status 1 when a benchmark fails to run
+(non-zero exit, no output, far over its budget), writes malformed output or
+misses the concentric optimum of Table 2. Bad options: one line, exit
+status 1.
 
 The sections: work-precision diagrams, iteration counts, Table 2, mesh
 independence (Fig. 12), scaling, the stability matrix (embedded from its own
