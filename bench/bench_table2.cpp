@@ -100,26 +100,18 @@ std::pair<double, double> path_distance(const std::vector<Vertices>& path, const
   return worst;
 }
 
-struct SolveSettings {
-  Backend backend = Backend::kNewton;
-  bool second_order_check = true;
-  int threads = 2;
-};
-
 struct Solved {
   SolverSummary summary;
   Eigen::VectorXd x;
   double seconds = 0.0;
 };
 
-Solved solve_from_linear_interpolation(PathEnergy& path, double gtol, const SolveSettings& settings) {
+// `settings`: the backend, threads and end-point check of every solve.
+Solved solve_from_linear_interpolation(PathEnergy& path, double gtol, const SolverOptions& settings) {
   Solved s;
   s.x = path.linear_interpolation();
-  SolverOptions options;
-  options.backend = settings.backend;
+  SolverOptions options = settings;
   options.gradient_tolerance = gtol;
-  options.threads = settings.threads;
-  options.second_order_check = settings.second_order_check;
   options.max_iterations = 100;
   const auto begin = Clock::now();
   s.summary = solve(path, options, s.x);
@@ -140,7 +132,7 @@ nlohmann::json summary_record(const Solved& s) {
 }
 
 nlohmann::json run_case(const UnitMesh& unit, int shells, bool shrinking, const Material& material, double gtol,
-                        bool paper_criterion, const SolveSettings& settings) {
+                        bool paper_criterion, const SolverOptions& settings) {
   const int steps = shells - 1;
   const double r0 = shrinking ? 2.0 : 1.0, rK = shrinking ? 1.0 : 2.0;
   const Vertices& u = unit.mesh.vertices;
@@ -258,7 +250,10 @@ int main(int argc, char** argv) {
     if (threads < 1 || threads > 1024) throw InputError("--threads must be 1..1024");
     if (o["second-order-check"] != "0" && o["second-order-check"] != "1")
       throw InputError("--second-order-check must be 0 or 1");
-    const SolveSettings solve_settings{backend_from_string(o["backend"]), o["second-order-check"] == "1", threads};
+    SolverOptions solve_settings;
+    solve_settings.backend = backend_from_string(o["backend"]);
+    solve_settings.second_order_check = o["second-order-check"] == "1";
+    solve_settings.threads = threads;
     std::vector<int> shells;
     for (const std::string& s : bench::split(o["shells"])) {
       if (s != "2" && s != "3" && s != "5" && s != "9") throw InputError("--shells: the paper has K + 1 = 2, 3, 5, 9 only");

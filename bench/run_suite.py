@@ -778,10 +778,11 @@ class PaperCriterion(Benchmark):
             if point is not None and "energy_error" in point:
                 rows.append(["work_precision", r["scene_name"], r["vertices"], r["steps"], WorkPrecision.label(r),
                              point["iteration"], point["seconds"], point["energy_error"], point["vertex_error"]])
-        for c in (ctx.collected.get("table2") or {}).get("cases", []):
+        table2 = ctx.collected.get("table2") or {"cases": []}
+        for c in table2["cases"]:
             if "paper_criterion_solve" in c:
                 rows.append(["table2", f"sphere {c['direction']} ({c['mesh']})", c["vertices"], c["steps"],
-                             c["paper_criterion_solve"].get("status", ""), c["paper_criterion_solve"]["iterations"],
+                             table2["settings"]["backend"], c["paper_criterion_solve"]["iterations"],
                              c["paper_criterion_solve"]["wall_seconds"], c["paper_criterion_vs_tight"],
                              c["paper_criterion_max_distance_aligned"]])
         ctx.write_csv("paper_criterion.csv", ["source", "scene", "vertices", "steps", "method", "iteration",
