@@ -5,7 +5,10 @@
 // the first positive definite H + τI of a shift ladder. Per method the
 // analysis time, the median factorisation time (CPU seconds) over the repeats, and for
 // MUMPS the inertia, the relative residual and backward error of one solve,
-// nnz(L) and flops; writes JSON and CSV.
+// nnz(L) and flops; for CHOLMOD's positive definite factor also the cost of
+// one CG iteration on it (a solve and a product with H) against the
+// factorisation, which newton's reuse of factorisations weighs; writes JSON
+// and CSV.
 //
 //   bench_ldlt [--data DIR] [--out DIR] [--threads N] [--repeats R]
 //              [--orderings amd,amf,scotch,pord,qamd,auto]
@@ -100,9 +103,30 @@ int main(int argc, char** argv) {
                 shift, cholmod_analysis, median(times), repeats,
                 positive_definite ? "positive definite" : "not positive definite", cholesky.factor_nonzeros(),
                 1e-9 * cholesky.flop_count());
-    runs.push_back({{"method", "cholmod"}, {"shift", shift}, {"analysis_seconds", cholmod_analysis},
-                    {"factorization_seconds", times}, {"positive_definite", positive_definite},
-                    {"flops", cholesky.flop_count()}});
+    nlohmann::json run = {{"method", "cholmod"}, {"shift", shift}, {"analysis_seconds", cholmod_analysis},
+                          {"factorization_seconds", times}, {"positive_definite", positive_definite},
+                          {"flops", cholesky.flop_count()}, {"factor_nonzeros", cholesky.factor_nonzeros()}};
+    if (positive_definite) {
+      // What newton's CG on a reused factorisation costs per iteration: a
+      // solve with the factor and a product with H. The ratio of the flop
+      // rates is newton.cpp's kSolveSlowdown.
+      std::vector<double> solves, products;
+      Eigen::VectorXd out;
+      for (int r = 0; r < 10 * repeats; ++r) {
+        solves.push_back(seconds([&] { out = cholesky.solve(b); }));
+        products.push_back(seconds([&] { out = upper.selfadjointView<Eigen::Upper>() * b; }));
+      }
+      const double iteration = median(solves) + median(products);
+      const double iteration_flops = 4.0 * (cholesky.factor_nonzeros() + static_cast<double>(upper.nonZeros()));
+      const double slowdown = (cholesky.flop_count() / median(times)) / (iteration_flops / iteration);
+      std::printf("  CG iteration on this factor: solve %.4f s + product with H %.4f s; a factorisation costs %.1f "
+                  "iterations; flop rate of the factorisation / of an iteration %.2f\n",
+                  median(solves), median(products), median(times) / iteration, slowdown);
+      run["solve_seconds"] = median(solves);
+      run["product_seconds"] = median(products);
+      run["flop_rate_ratio"] = slowdown;
+    }
+    runs.push_back(run);
   }
   for (const std::string& name : bench::split(given["orderings"])) {
     if (!kOrderings.count(name)) {
