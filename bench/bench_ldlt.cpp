@@ -108,8 +108,8 @@ int main(int argc, char** argv) {
                           {"flops", cholesky.flop_count()}, {"factor_nonzeros", cholesky.factor_nonzeros()}};
     if (positive_definite) {
       // What newton's CG on a reused factorisation costs per iteration: a
-      // solve with the factor and a product with H. The ratio of the flop
-      // rates is newton.cpp's kSolveSlowdown.
+      // solve with the factor and a product with H, and the ratio of the
+      // flop rates of a factorisation and of an iteration.
       std::vector<double> solves, products;
       Eigen::VectorXd out;
       for (int r = 0; r < 10 * repeats; ++r) {

@@ -305,9 +305,8 @@ TEST(SolveCascade, ContinuationInEtaClimbsToTheStiffMinimum) {
                                                      plate.scene.fixed),
                                         stiff, o);
   ASSERT_TRUE(r.summary.converged()) << r.summary.message;  // a verified minimum at eta = 10
-  // The climb and the direct solve may end at different minima (which is
-  // lower depends on the direct solve's path: 37.76 against 32.64 here).
-  std::printf("eta = 10: continuation E = %.10g, direct E = %.10g\n", r.summary.path_energy, direct.path_energy);
+  // Here the climb ends at another minimum than the direct solve, a lower one (37.76 against 43.62).
+  EXPECT_LT(r.summary.path_energy, 0.9 * direct.path_energy);
   ASSERT_EQ(r.per_level.size(), 1u);
   const LevelSummary& level = r.per_level[0];
   EXPECT_EQ(level.start, "linear_interpolation, continuation in eta");

@@ -60,9 +60,7 @@ Scene reversed(const Scene& s) { return {s.name + " (reversed)", s.topology, s.e
 // ---------------------------------------------------------------------------
 // Judging a solve (decreases_monotonically, counts_consistent: solver_support.h)
 
-// Quadratic convergence in the step g_{n−1} → g_n before the last one of a
-// converged solve (the last one is solved only as far as the tolerance
-// needs, by design: newton.cpp's forcing term):
+// Quadratic convergence in the last step g_{n−1} → g_n of a converged solve:
 // order p = log(g_n / g_{n−1}) / log(g_{n−1} / g_{n−2}) >= 1.8, or
 // g_n <= C g_{n−1}² with C <= 100 (these scenes are of unit size with
 // λ = μ = 1). An exact Newton step (eigen-decomposed Hessian, its rigid null
@@ -74,8 +72,8 @@ constexpr double kMinOrder = 1.8;
 constexpr double kMaxQuadraticConstant = 100.0;
 
 ::testing::AssertionResult converges_quadratically(const SolverSummary& s) {
-  const std::size_t n = s.history.size() - 1;  // the last step left out
-  if (n < 3) return ::testing::AssertionFailure() << "too few iterations to judge (" << s.history.size() - 1 << ")";
+  const std::size_t n = s.history.size();
+  if (n < 3) return ::testing::AssertionFailure() << "too few iterations to judge (" << n - 1 << ")";
   const double g2 = s.history[n - 3].gradient_norm, g1 = s.history[n - 2].gradient_norm,
                g0 = s.history[n - 1].gradient_norm;
   const double order = std::log(g0 / g1) / std::log(g1 / g2), constant = g0 / (g1 * g1);

@@ -30,20 +30,7 @@ constexpr double kEnergyRoundOff = 1e-14;  // relative change of E below its rou
 constexpr int kMaxShiftIncreases = 40;
 constexpr double kRotationShift = 0.1;  // × ‖∇E‖ / r: the rotation modes' scale, where a failed ladder resumes
 constexpr double kMaxForcing = 0.5;   // CG's relative residual on a reused factorisation, at most
-
-// How many CG iterations a reused factorisation may take: as many as cost
-// half a new factorisation (CG that then fails has cost 1.5 factorisations,
-// not 2). A fixed number is too few on large factors, where a solve is cheap
-// against a factorisation, and too many on small ones. The cost is counted
-// in flops, not timed, so that a solve does not depend on the machine's load:
-// an iteration is a solve with the factor and a product with H, and runs at
-// a sixth of the factorisation's flop rate (memory-bound triangular solves
-// against BLAS-3; the finger path, docs/backends.md).
-int reuse_budget(const SparseCholesky& cholesky, const Eigen::SparseMatrix<double>& hessian) {
-  constexpr double kSolveSlowdown = 6.0;
-  const double iteration_flops = 4.0 * (cholesky.factor_nonzeros() + static_cast<double>(hessian.nonZeros()));
-  return static_cast<int>(std::clamp(0.5 * cholesky.flop_count() / (kSolveSlowdown * iteration_flops), 5.0, 200.0));
-}
+constexpr int kMaxReuseIterations = 20;  // CG iterations on a reused factorisation before a new one pays
 
 // Factorises H + τI for the first τ of the sequence τ₀ = `shift`,
 // max(4τ₀, floor), 4 max(4τ₀, floor), … (at most `attempts` of them) for
@@ -87,7 +74,7 @@ CgStop reused_factor_step(SolveMonitor& monitor, SparseCholesky& cholesky, const
   const auto precondition = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) { out = cholesky.solve(in); };
   const TrustRegionStep cg = monitor.linear_algebra([&] {
     return steihaug_cg(multiply, precondition, grad, std::numeric_limits<double>::infinity(),
-                       forcing, reuse_budget(cholesky, hessian));
+                       forcing, kMaxReuseIterations);
   });
   monitor.summary().krylov_iterations += cg.iterations;
   direction = cg.step;
@@ -109,7 +96,6 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   Eigen::SparseMatrix<double> hessian;
   SparseCholesky& cholesky = monitor.path_cholesky();
   bool factor_ready = false;  // whether `cholesky` holds a factorisation to reuse
-  bool inexact = false;       // whether this iteration's direction came from CG on a reused factorisation
   double forcing = kMaxForcing;  // CG's relative residual, for the next reused factorisation
   // Whether the exact Hessian has a rigid near-null space (rigid_modes.h).
   const bool rigid_modes = has_rigid_modes(monitor.path(), x);
@@ -157,18 +143,12 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     // The Newton system (H + τI) d = −∇E of the phase's H: by CG on the last
     // factorisation if it still serves, else by a new one.
     const auto solve_system = [&](int attempts) {
-      inexact = factor_ready;
       if (factor_ready) {
-        // Kelley's safeguard on the forcing term: no residual below half the
-        // tolerance, which the step could not use.
-        const double safeguarded = std::clamp(0.5 * monitor.tolerance() / gradient_norm, forcing, kMaxForcing);
-        const CgStop stop =
-            reused_factor_step(monitor, cholesky, hessian, shift, grad, safeguarded, direction);
+        const CgStop stop = reused_factor_step(monitor, cholesky, hessian, shift, grad, forcing, direction);
         if (stop == CgStop::kResidual) return true;
         // With fixed vertices negative curvature of the exact H means it is indefinite.
         if (stop == CgStop::kNegativeCurvature && phase.exact() && phase.falls_back() && !rigid_modes) return false;
       }
-      inexact = false;
       factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, ladder_floor(), attempts);
       if (factor_ready) direction = monitor.linear_algebra([&] { return Eigen::VectorXd(-cholesky.solve(grad)); });
       return factor_ready;
@@ -223,11 +203,6 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
       const double interpolated =
           std::isfinite(trial_energy) && curvature > 0 ? -slope * step * step / (2 * curvature) : 0.5 * step;
       step = std::clamp(interpolated, 0.1 * step, 0.5 * step);
-    }
-    if (!accepted && inexact) {  // the direction may be too inexact: this iteration again, on a new factorisation
-      factor_ready = false;
-      --iteration;
-      continue;
     }
     if (!accepted)
       return monitor.finish(Status::kLineSearchFailed,
