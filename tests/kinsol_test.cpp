@@ -1,9 +1,9 @@
 // The kinsol backend (src/solvers/kinsol.cpp) through solve(), in both
 // variants (direct: CHOLMOD LLᵀ, MUMPS LDLᵀ when indefinite; krylov: SPGMR
-// with a CHOLMOD preconditioner): at a stationary point that is not a
-// minimum it ends, and the shared second-order check reports a saddle (the
-// escape from it is off here: saddle_escape.h, stability_test), and the
-// direct variant's indefinite systems go to LDLᵀ. (The interface every backend shares and the agreement with newton
+// with a CHOLMOD preconditioner): with the exact Jacobian, at a stationary
+// point that is not a minimum it ends, and the shared second-order check
+// reports a saddle (the escape from it is off here: saddle_escape.h,
+// stability_test), and the direct variant's indefinite systems go to LDLᵀ. (The interface every backend shares and the agreement with newton
 // on the small scenes are tested in backend_interface_test.)
 //
 // Every solve runs on one thread (ctest runs two test processes at once).
@@ -79,10 +79,12 @@ VectorXd hessian_eigenvalues(const PathEnergy& e, const VectorXd& x) {
   return Eigen::SelfAdjointEigenSolver<MatrixXd>(dense, Eigen::EigenvaluesOnly).eigenvalues();
 }
 
-// tight_options for kinsol, reporting a saddle instead of leaving it.
+// tight_options for kinsol with the exact Jacobian throughout (the root
+// finder), reporting a saddle instead of leaving it.
 SolverOptions saddle_options(const PathEnergy& e, const VectorXd& x, KinsolLinearSolver variant) {
   SolverOptions o = tight_options(e, x, Backend::kKinsol, variant);
   o.max_saddle_escapes = 0;
+  o.kinsol_jacobian = KinsolJacobian::kExact;
   return o;
 }
 
@@ -136,8 +138,9 @@ TEST_P(KinsolSaddle, FlatStationaryPointOfABucklingPlateIsASaddle) {
   }
 
   // Break the plane by a bump of 1e-6 in the middle shell: newton descends to
-  // a buckled path of much lower energy, a minimum; kinsol, an exact Newton
-  // iteration on ∇E = 0, is drawn back to the nearby saddle.
+  // a buckled path of much lower energy, a minimum; kinsol with the exact
+  // Jacobian, Newton's iteration on ∇E = 0, is drawn back to the nearby
+  // saddle.
   const std::vector<Vertices> flat = e.shells(start);
   std::vector<Vertices> bumped = flat;
   for (Eigen::Index v = 0; v < bumped[1].rows(); ++v)
@@ -164,7 +167,7 @@ INSTANTIATE_TEST_SUITE_P(Variants, KinsolSaddle, ::testing::ValuesIn(kVariants))
 // 4. The direct variant's indefinite branch (MUMPS LDLᵀ)
 //
 // From the linear interpolation of the plate (K = 3) J = H + σI is
-// indefinite (dense eigenvalues): the direct variant solves its Newton
+// indefinite (dense eigenvalues): with the exact Jacobian the direct variant solves its Newton
 // systems by LDLᵀ, says so in the message with the largest number of
 // negative eigenvalues met, and still ends at newton's minimum.
 TEST(KinsolDirectIndefinite, SolvesIndefiniteNewtonSystemsByLdltAndAgreesWithNewton) {
@@ -176,7 +179,9 @@ TEST(KinsolDirectIndefinite, SolvesIndefiniteNewtonSystemsByLdltAndAgreesWithNew
   ASSERT_EQ(newton.status, Status::kConverged) << newton.message;
   const std::vector<Vertices> newton_shells = e.shells(newton_x);
   VectorXd x = start;
-  const SolverSummary s = solve(e, tight_options(e, x, Backend::kKinsol, KinsolLinearSolver::kDirect), x);
+  SolverOptions o = tight_options(e, x, Backend::kKinsol, KinsolLinearSolver::kDirect);
+  o.kinsol_jacobian = KinsolJacobian::kExact;
+  const SolverSummary s = solve(e, o, x);
   ASSERT_EQ(s.status, Status::kConverged) << s.message;
   ASSERT_GE(s.history.size(), 2u);
 

@@ -1,9 +1,10 @@
 // The hemisphere turned inside out through its fixed rim (scenes/hemisphere.toml:
 // K = 4, η = 1e-4, ‖∇E‖ <= 1e-6), every backend from the linear interpolation
-// (docs/stability.md, "Snap-through"): newton, newton-cg and ipopt end at a
-// verified minimum where the path jumps to the mirror image in one step (two
-// such minima, E within 1e-3 of each other); dfp, lbfgs and kinsol end
-// against the fold barrier and say so. About 20 s in all: labelled slow.
+// (docs/stability.md, "Snap-through"): newton, newton-cg, ipopt and kinsol
+// (direct, its phased Jacobian) end at a verified minimum where the path
+// jumps to the mirror image in one step (two such minima, E within 1e-3 of
+// each other); dfp and lbfgs end against the fold barrier and say so. About
+// 20 s in all: labelled slow.
 
 #include <gtest/gtest.h>
 
@@ -37,7 +38,7 @@ TEST_P(Hemisphere, EndsAtAVerifiedMinimumOrAgainstAFold) {
   const SolverSummary newton = solve(e, tight_options(e, start), reference);
   ASSERT_EQ(newton.status, Status::kConverged) << newton.message;
   const SolverSummary summary = solve_and_print(c.label + ", hemisphere", e, o, x);
-  if (c.backend == Backend::kNewton || c.backend == Backend::kNewtonCG || c.backend == Backend::kIpopt) {
+  if (!gradient_only(c.backend)) {
     ASSERT_EQ(summary.status, Status::kConverged) << summary.message;
     EXPECT_EQ(summary.negative_eigenvalues, 0);
     EXPECT_NEAR(summary.path_energy, newton.path_energy, 1e-3 * newton.path_energy);
@@ -50,8 +51,9 @@ TEST_P(Hemisphere, EndsAtAVerifiedMinimumOrAgainstAFold) {
   }
 }
 
-// kinsol with its krylov variant is left out: on the shared machine it ran
-// for more than 9 minutes on the hemisphere without ending (left open).
+// kinsol with its krylov variant is left out: it ends against a fold after
+// 60 iterations (its Krylov solves keep the exact Hessian where it is
+// indefinite, where direct falls back to the projected one; docs/backends.md).
 std::vector<BackendCase> hemisphere_cases() {
   std::vector<BackendCase> cases;
   for (const BackendCase& c : backend_cases())

@@ -219,8 +219,10 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 //   rejected step), at least one block factorisation per interior shell and Hessian,
 //   a trial energy per iteration; the record's step is the radius (> 0), no
 //   Hessian shift;
-// - kinsol: per iteration one Hessian and one Newton system (+1 Hessian: at
-//   the last iterate, where KINSOL's setup assembles it before stopping); direct factorises at least
+// - kinsol: per iteration one Newton system and one to two Hessians (two where
+//   the phased Jacobian turns exact or an indefinite exact one falls back to
+//   the projected one; +1 at the last iterate, where KINSOL's setup
+//   assembles it before stopping); direct factorises at least
 //   once per system (LLᵀ, then LDLᵀ if indefinite), krylov refreshes its
 //   preconditioner now and then and iterates; steps in (0, 1], shifts >= 0;
 // - ipopt: at most two Hessians per iteration (an exact one the probe
@@ -262,7 +264,7 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       break;
     case Backend::kKinsol:
       max_step = 1.0 + 1e-9;
-      count("Hessians", s.hessian_evaluations, n, n + 1);
+      count("Hessians", s.hessian_evaluations, n, 2 * n + 1);
       count("Newton systems", s.linear_solves, n, n);
       if (variant == KinsolLinearSolver::kDirect) {
         count("factorisations", s.factorizations, n, kAny);

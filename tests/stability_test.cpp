@@ -349,27 +349,35 @@ TEST_P(SnapThrough, EveryBackendEndsAtNewtonsMinimum) {
 // methods with second-order models (newton, newton-cg, ipopt) end at
 // newton's minimum (newton-cg did not before it modelled E by the projected
 // Hessian far from the minimiser: it ended at another, E 40 % higher, after
-// 46 iterations); dfp and lbfgs at a verified minimum, that other one; kinsol,
-// drawn to saddles, ends at one and says so, or at a fold, or (its Newton
-// steps bounded in length) at the iteration limit, its J indefinite throughout.
+// 46 iterations); dfp, lbfgs and kinsol (its phased Jacobian) at a verified
+// minimum, that other one. kinsol with the exact Jacobian throughout, drawn
+// to saddles, ends at one and says so, or at a fold, or (its Newton steps
+// bounded in length) at the iteration limit, its J indefinite throughout.
 TEST_P(SnapThrough, ThinCapEndsAtAVerifiedMinimumOrSaysWhyNot) {
   const BackendCase& c = GetParam();
-  const SnapRun run = snap_through(c, {4, 1e-3});
+  SnapRun run = snap_through(c, {4, 1e-3});
   const SolverSummary& summary = run.summary;
   if (c.backend == Backend::kNewton || c.backend == Backend::kNewtonCG || c.backend == Backend::kIpopt) {
     expect_newtons_minimum(run);
-  } else if (c.backend == Backend::kDfp || c.backend == Backend::kLbfgs) {
+  } else {
     ASSERT_EQ(summary.status, Status::kConverged) << summary.message;
     EXPECT_EQ(summary.negative_eigenvalues, 0);
     EXPECT_GT(summary.path_energy, 1.2 * run.newton.path_energy);  // the other minimum
-  } else {
-    ASSERT_NE(summary.status, Status::kConverged) << summary.message;
-    const char* why = summary.status == Status::kSaddle          ? "not left"
-                      : summary.status == Status::kMaxIterations ? "J indefinite in"
+  }
+  if (c.backend == Backend::kKinsol) {
+    SolverOptions o = c.options(run.energy, run.energy.linear_interpolation());
+    o.gradient_tolerance = summary.gradient_tolerance;
+    o.max_iterations = c.max_iterations;
+    o.kinsol_jacobian = KinsolJacobian::kExact;
+    VectorXd x = run.energy.linear_interpolation();
+    const SolverSummary exact = solve_and_print(c.label + ", exact Jacobian", run.energy, o, x);
+    ASSERT_NE(exact.status, Status::kConverged) << exact.message;
+    const char* why = exact.status == Status::kSaddle          ? "not left"
+                      : exact.status == Status::kMaxIterations ? "J indefinite in"
                                                                  : "folds";
-    const bool says_why = summary.message.find(why) != std::string::npos;
-    EXPECT_NE(summary.message.rfind("NONE", 0), 0u) << "a flag KINSOL does not name, named: " << summary.message;
-    EXPECT_TRUE(says_why) << summary.message;
+    const bool says_why = exact.message.find(why) != std::string::npos;
+    EXPECT_NE(exact.message.rfind("NONE", 0), 0u) << "a flag KINSOL does not name, named: " << exact.message;
+    EXPECT_TRUE(says_why) << exact.message;
   }
 }
 

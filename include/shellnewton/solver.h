@@ -26,6 +26,16 @@ std::string to_string(KinsolLinearSolver solver);
 /// The inverse of to_string; throws InputError for an unknown name.
 KinsolLinearSolver kinsol_linear_solver_from_string(const std::string& name);
 
+/// Which Hessian the kinsol backend takes as the Jacobian of ∇E.
+enum class KinsolJacobian {
+  kPhased,  ///< its semidefinite projection far from the root, the exact Hessian near it (seeks minima)
+  kExact,   ///< the exact Hessian throughout: Newton's method on ∇E = 0 (lands on saddles too)
+};
+/// "phased", "exact".
+std::string to_string(KinsolJacobian jacobian);
+/// The inverse of to_string; throws InputError for an unknown name.
+KinsolJacobian kinsol_jacobian_from_string(const std::string& name);
+
 /// "newton", "newton-cg", "kinsol", "ipopt", "dfp", "lbfgs".
 std::string to_string(Backend backend);
 /// The inverse of to_string; throws InputError for an unknown name.
@@ -82,6 +92,7 @@ struct SolverOptions {
 
   // Backend-specific options (ignored by the other backends).
   KinsolLinearSolver kinsol_linear_solver = KinsolLinearSolver::kDirect;  ///< kinsol
+  KinsolJacobian kinsol_jacobian = KinsolJacobian::kPhased;              ///< kinsol
   /// ipopt: (name, value) pairs set after shellnewton's own Ipopt options;
   /// the value is taken as an integer, a number or a string, as Ipopt's
   /// option type for the name says.

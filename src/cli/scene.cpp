@@ -150,6 +150,9 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
       {"end-scale", &s.end_scale, "uniform scaling of the end shell about the origin, > 0"},
       {"kinsol-linear-solver", &s.kinsol_linear_solver,
        "kinsol: direct (sparse factorisation) or krylov (Newton-Krylov, preconditioned)"},
+      {"kinsol-jacobian", &s.kinsol_jacobian,
+       "kinsol: phased (projected Hessian far from the root, exact near it) or exact (Newton on grad E = 0, finds "
+       "saddles too)"},
       {"ipopt-option", &s.ipopt_options, "ipopt: NAME=VALUE passed to Ipopt (repeatable; in a scene an array)"},
       {"memory", &s.memory, "dfp, lbfgs: correction pairs kept (0: the backend's default)"},
       {"wolfe-c1", &s.wolfe_c1, "dfp, lbfgs: sufficient-decrease constant of the strong Wolfe line search"},

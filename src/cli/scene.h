@@ -39,6 +39,7 @@ struct SolveSettings {
   double start_scale = 1.0, end_scale = 1.0;  ///< uniform scaling about the origin after reading
   // Backend-specific (see SolverOptions).
   std::string kinsol_linear_solver = "direct";
+  std::string kinsol_jacobian = "phased";
   std::vector<std::string> ipopt_options;  ///< "name=value", repeatable
   int memory = 0;
   double wolfe_c1 = SolverOptions{}.wolfe_c1, wolfe_c2 = SolverOptions{}.wolfe_c2;

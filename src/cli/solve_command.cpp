@@ -169,6 +169,11 @@ SolverOptions checked_options(SolveSettings& settings) {
   } catch (const InputError& e) {
     require(false, "kinsol-linear-solver", e.what());
   }
+  try {
+    options.kinsol_jacobian = kinsol_jacobian_from_string(settings.kinsol_jacobian);
+  } catch (const InputError& e) {
+    require(false, "kinsol-jacobian", e.what());
+  }
   for (const std::string& option : settings.ipopt_options) {
     const auto equals = option.find('=');
     require(equals != std::string::npos && equals > 0 && equals + 1 < option.size(), "ipopt-option",
@@ -287,6 +292,7 @@ void print_summary(const SolveSettings& settings, const PathEnergy& energy, cons
 void note_unused_settings(const SolveSettings& settings, const CLI::App& app, const std::vector<Backend>& used) {
   const std::pair<const char*, std::vector<Backend>> users[] = {
       {"kinsol-linear-solver", {Backend::kKinsol}},
+      {"kinsol-jacobian", {Backend::kKinsol}},
       {"ipopt-option", {Backend::kIpopt}},
       {"memory", {Backend::kDfp, Backend::kLbfgs}},
       {"wolfe-c1", {Backend::kDfp, Backend::kLbfgs}},

@@ -36,6 +36,13 @@ class HessianPhase {
     projected_since_failure_ = 0;
   }
 
+  /// The projected model cannot go on (a backend's line search failed on
+  /// it): exact from here, for good.
+  void stop_projecting() {
+    exact_ = true;
+    falls_back_ = false;
+  }
+
   /// After an accepted step to an iterate with gradient norm g; `full_step`:
   /// the step was the model's own minimiser. Returns true when the phase
   /// turned exact.

@@ -1,11 +1,15 @@
-// SUNDIALS KINSOL on ∇E = 0: Newton's method for the stationary points of
-// E with the exact Hessian as Jacobian and KINSOL's line search on ½‖∇E‖².
-// Linear solvers (SolverOptions::kinsol_linear_solver): direct, a custom
-// SUNLinearSolver that solves with the exact, possibly indefinite Hessian
-// (CHOLMOD LLᵀ, MUMPS LDLᵀ when that fails), or krylov, SPGMR on exact
-// Hessian products preconditioned by CHOLMOD. A Levenberg shift ∝ ‖∇E‖ lifts
-// the rigid motions; shellnewton's test of ‖∇E‖ stops the solve; the shared
-// second-order check tells a minimum from a saddle (second_order_check.h).
+// SUNDIALS KINSOL on ∇E = 0: Newton's method for the stationary points of E
+// with KINSOL's line search on ½‖∇E‖². The Jacobian
+// (SolverOptions::kinsol_jacobian): phased, the Hessian's semidefinite
+// projection far from the root and the exact Hessian near it (the rule newton
+// and newton-cg share, hessian_phase.h), so that the iterates head for a
+// minimum; or exact throughout, the plain root finder that lands on saddles
+// too. Linear solvers (SolverOptions::kinsol_linear_solver): direct, a custom
+// SUNLinearSolver (CHOLMOD LLᵀ, MUMPS LDLᵀ when the exact Hessian is
+// indefinite), or krylov, SPGMR on Hessian products preconditioned by CHOLMOD.
+// A Levenberg shift ∝ ‖∇E‖ lifts the rigid motions; shellnewton's test of ‖∇E‖
+// stops the solve; the shared second-order check tells a minimum from a
+// saddle (second_order_check.h).
 // The design and the measurements behind it: docs/backends.md, "kinsol".
 
 #include <kinsol/kinsol.h>
@@ -26,6 +30,7 @@
 
 #include "linalg/sparse_cholesky.h"
 #include "linalg/sparse_ldlt.h"
+#include "solvers/hessian_phase.h"
 #include "solvers/monitor.h"
 #include "solvers/rigid_modes.h"
 
@@ -86,6 +91,7 @@ class KinsolMinimizer {
         cholesky_(monitor.path_cholesky()) {
     const PathEnergy& path = monitor.path();
     if (has_rigid_modes(path, x)) rigid_radius_ = rms_radius(path.shells(x).front());
+    if (options.kinsol_jacobian == KinsolJacobian::kExact) use_exact_jacobian();
   }
 
   void run();
@@ -125,10 +131,16 @@ class KinsolMinimizer {
   int guarded(F&& work);
 
   bool start_iteration(const Eigen::VectorXd& u);
-  void accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad);
+  void use_exact_jacobian() {
+    exact_jacobian_ = true;
+    phase_.stop_projecting();
+  }
+  double assemble(const Eigen::VectorXd& u, Eigen::VectorXd& grad);
+  void accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad, double shift);
   double rigid_shift(double gradient_norm) const {
     return rigid_radius_ > 0 ? kRigidShiftFactor * gradient_norm / rigid_radius_ : 0.0;
   }
+  void record_last_iterate();
   void finish_at_the_end(int flag);
   void finish_stationary();
   std::string descent_report() const;
@@ -146,6 +158,7 @@ class KinsolMinimizer {
   int iteration_ = 0, energy_rises_ = 0;
   long setups_ = 0;
   Stop stop_ = Stop::kNone;
+  std::string restart_;  // why KINSOL was started again, for the message
   std::string error_;  // the reason of Stop::kError, or KINSOL's last message
   ExceptionTrap trap_;  // the first exception a callback threw (see guarded)
 
@@ -154,7 +167,9 @@ class KinsolMinimizer {
   double evaluated_energy_ = 0.0;
   bool collapsed_ = false;  // the last evaluation had E = +∞
 
-  // The linearisation at the current iterate.
+  // The linearisation at the current iterate: the phase's Hessian.
+  HessianPhase phase_;
+  Eigen::VectorXd linearised_at_;
   Eigen::SparseMatrix<double> hessian_;
   double shift_ = 0.0;  // σ
 
@@ -168,6 +183,9 @@ class KinsolMinimizer {
   bool ldlt_analysed_ = false, positive_definite_ = false;
   // J's inertia over the Newton systems, for the message.
   int direct_systems_ = 0, indefinite_systems_ = 0, most_negative_pivots_ = 0;
+  int projected_systems_ = 0, shifted_systems_ = 0;  // phased: Newton systems with the projected / a shifted J
+  bool exact_jacobian_ = false;  // J = H + σI, indefinite or not (KinsolJacobian::kExact, or after a restart)
+  double ladder_shift_ = 0.0;    // phased: the last τ of the shift ladder
 
   SUNLinearSolver inner_ = nullptr;  // krylov: SPGMR
 };
@@ -187,19 +205,36 @@ int KinsolMinimizer::residual(N_Vector u, N_Vector f, void* self) {
   });
 }
 
-// Where KINSOL starts a nonlinear iteration at u: assemble the Hessian,
-// record the iterate reached (all but the first setup), and decide whether
-// to go on. Returns false to stop KINSOL.
+// Where KINSOL starts a nonlinear iteration at u: assemble the Jacobian,
+// record the iterate reached (all but the first setup of a KINSol call), and
+// decide whether to go on. Returns false to stop KINSOL.
 bool KinsolMinimizer::start_iteration(const Eigen::VectorXd& u) {
   Eigen::VectorXd grad;
-  const double energy = monitor_.hessian(u, hessian_, grad);
-  if (setups_++ > 0) accept(u, energy, grad);
+  const bool was_exact = phase_.exact();
+  const double step_shift = shift_;  // of the system whose step led to u
+  const double energy = assemble(u, grad);
+  if (setups_++ > 0) accept(u, energy, grad, step_shift);
   if (stop_ != Stop::kNone) return false;
-  shift_ = rigid_shift(grad.norm());
+  if (phase_.exact() != was_exact) assemble(u, grad);  // the step turned the phase exact
   return true;
 }
 
-void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad) {
+// The phase's Jacobian at u (docs/backends.md, "kinsol"): the exact Hessian,
+// or its semidefinite projection lifted off its null space. Returns E(u).
+double KinsolMinimizer::assemble(const Eigen::VectorXd& u, Eigen::VectorXd& grad) {
+  double energy = 0.0;
+  if (phase_.exact()) {
+    energy = monitor_.hessian(u, hessian_, grad);
+    shift_ = rigid_shift(grad.norm());
+  } else {
+    energy = monitor_.projected_hessian(u, hessian_, grad);
+    shift_ = std::max(rigid_shift(grad.norm()), negligible_shift(hessian_));
+  }
+  linearised_at_ = u;
+  return energy;
+}
+
+void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad, double shift) {
   // The line-search step t of u = iterate + t · direction (t also absorbs
   // KINSOL's halvings and step-length cap). The iterates resolve t only to
   // about ε‖u‖/‖direction‖: a full step within that of 1 is reported as 1.
@@ -210,10 +245,11 @@ void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eige
   energy_rises_ += energy > energy_ + kEnergyRoundOff * std::abs(energy_);
   energy_ = energy;
   gradient_norm_ = grad.norm();
-  if (!monitor_.record(++iteration_, iterate_, energy_, gradient_norm_, step, shift_))
+  if (!monitor_.record(++iteration_, iterate_, energy_, gradient_norm_, step, shift))
     stop_ = Stop::kInterrupted;
   else if (gradient_norm_ <= monitor_.tolerance())
     stop_ = Stop::kConverged;
+  phase_.after_step(step == 1.0, gradient_norm_);
 }
 
 int KinsolMinimizer::jacobian(N_Vector u, N_Vector, SUNMatrix, void* self, N_Vector, N_Vector) {
@@ -231,6 +267,7 @@ int KinsolMinimizer::preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vect
 // factorisation when CG needed more than kRefreshAfter iterations with it.
 int KinsolMinimizer::setup_preconditioner(const Eigen::VectorXd& u) {
   if (!start_iteration(u)) return -1;
+  projected_systems_ += !phase_.exact();
   if (preconditioner_ready_ && last_krylov_iterations_ <= kRefreshAfter) return 0;
   if (!preconditioner_analysed_) monitor_.linear_algebra([&] { preconditioner_.analyze(hessian_); });
   preconditioner_analysed_ = true;
@@ -289,13 +326,43 @@ int KinsolMinimizer::guarded(F&& work) {
 }
 
 // J = H + σI by CHOLMOD's LLᵀ if positive definite, else by MUMPS' LDLᵀ.
+// phased: J is positive definite, the phase's Hessian (HessianPhase) with
+// newton's shift ladder where the exact one is indefinite; exact: J = H + σI
+// by CHOLMOD's LLᵀ if positive definite, else by MUMPS' LDLᵀ.
 int KinsolMinimizer::factorize_jacobian() {
-  return monitor_.linear_algebra([&] {
-    if (!cholesky_.analysed()) cholesky_.analyze(hessian_);
-    ++direct_systems_;
-    monitor_.count_factorization();
-    positive_definite_ = cholesky_.factorize(hessian_, shift_);
+  const auto factorize_cholesky = [&](double shift) {
+    return monitor_.linear_algebra([&] {
+      if (!cholesky_.analysed()) cholesky_.analyze(hessian_);
+      monitor_.count_factorization();
+      return cholesky_.factorize(hessian_, shift);
+    });
+  };
+  ++direct_systems_;
+  positive_definite_ = factorize_cholesky(shift_);
+  if (!positive_definite_ && !exact_jacobian_ && phase_.exact() && phase_.falls_back()) {
+    // An indefinite exact Hessian: the projected one is this iteration's Jacobian.
+    phase_.indefinite(gradient_norm_);
+    Eigen::VectorXd grad;
+    assemble(linearised_at_, grad);
+    positive_definite_ = factorize_cholesky(shift_);
+  }
+  projected_systems_ += !phase_.exact();
+  if (!positive_definite_ && !exact_jacobian_) {
+    const double floor = phase_.exact() ? resolved_eigenvalue(hessian_) : negligible_shift(hessian_);
+    double tau = std::max(floor, 0.25 * ladder_shift_);
+    for (int attempt = 0; attempt < kMaxShiftIncreases && !positive_definite_; ++attempt, tau *= 4)
+      if ((positive_definite_ = factorize_cholesky(shift_ + tau))) {
+        shift_ += tau;
+        ladder_shift_ = tau;
+        ++shifted_systems_;
+      }
     if (positive_definite_) return SUNLS_SUCCESS;
+    stop_ = Stop::kError;
+    error_ = "the Jacobian could not be made positive definite (shift up to " + format(tau) + ")";
+    return SUNLS_PACKAGE_FAIL_UNREC;
+  }
+  if (positive_definite_) return SUNLS_SUCCESS;
+  return monitor_.linear_algebra([&] {
     if (!ldlt_analysed_) ldlt_.analyze(hessian_);
     ldlt_analysed_ = true;
     monitor_.count_factorization();
@@ -381,6 +448,35 @@ void check(int flag, const char* call) {
   if (flag < 0) throw InternalError(std::string(call) + " failed with flag " + std::to_string(flag));
 }
 
+// KINSOL's name for its return flag; SUNDIALS 6.4 names some flags "NONE"
+// (KIN_SYSFUNC_FAIL among them), and those are named here.
+std::string flag_name(int flag) {
+  switch (flag) {
+    case KIN_SYSFUNC_FAIL: return "KIN_SYSFUNC_FAIL";
+    case KIN_REPTD_SYSFUNC_ERR: return "KIN_REPTD_SYSFUNC_ERR";
+    default: break;
+  }
+  char* name = KINGetReturnFlagName(flag);
+  std::string s = name;
+  std::free(name);
+  return s == "NONE" ? "KINSOL flag " + std::to_string(flag) : s;
+}
+
+// Where KINSOL's line search gave up (or met E = +inf).
+bool line_search_failure(int flag) {
+  switch (flag) {
+    case KIN_LINESEARCH_NONCONV:
+    case KIN_LINESEARCH_BCFAIL:
+    case KIN_MXNEWT_5X_EXCEEDED:
+    case KIN_STEP_LT_STPTOL:
+    case KIN_SYSFUNC_FAIL:
+    case KIN_REPTD_SYSFUNC_ERR:
+      return true;
+    default:
+      return false;
+  }
+}
+
 void KinsolMinimizer::run() {
   Eigen::VectorXd grad;
   energy_ = monitor_.gradient(x_, grad);
@@ -439,33 +535,37 @@ void KinsolMinimizer::run() {
     check(KINSetJacFn(mem, jacobian), "KINSetJacFn");
   }
 
-  const int flag = KINSol(mem, u.get(), KIN_LINESEARCH, scale.get(), scale.get());
+  int flag = KINSol(mem, u.get(), KIN_LINESEARCH, scale.get(), scale.get());
   trap_.rethrow();
+  if (!exact_jacobian_ && stop_ == Stop::kNone && line_search_failure(flag)) {
+    // The direction of a positive definite J other than the exact Hessian
+    // need not descend on ½‖∇E‖²: KINSOL starts again from the iterate
+    // reached, with the exact Jacobian.
+    record_last_iterate();
+    restart_ = "; after iteration " + std::to_string(iteration_) + " (" + flag_name(flag) +
+               ") KINSOL started again with the exact Jacobian";
+    use_exact_jacobian();
+    setups_ = 0;
+    check(KINSetNumMaxIters(mem, std::max(1, options_.max_iterations - iteration_)), "KINSetNumMaxIters");
+    if (stop_ == Stop::kNone && iteration_ < options_.max_iterations) {
+      flag = KINSol(mem, u.get(), KIN_LINESEARCH, scale.get(), scale.get());
+      trap_.rethrow();
+    }
+  }
   finish_at_the_end(flag);
 }
 
-// KINSOL's name for its return flag; SUNDIALS 6.4 names some flags "NONE"
-// (KIN_SYSFUNC_FAIL among them), and those are named here.
-std::string flag_name(int flag) {
-  switch (flag) {
-    case KIN_SYSFUNC_FAIL: return "KIN_SYSFUNC_FAIL";
-    case KIN_REPTD_SYSFUNC_ERR: return "KIN_REPTD_SYSFUNC_ERR";
-    default: break;
-  }
-  char* name = KINGetReturnFlagName(flag);
-  std::string s = name;
-  std::free(name);
-  return s == "NONE" ? "KINSOL flag " + std::to_string(flag) : s;
+// x_ holds KINSOL's last iterate: record it unless the setup already did.
+void KinsolMinimizer::record_last_iterate() {
+  if (stop_ != Stop::kNone || x_ == iterate_) return;
+  Eigen::VectorXd grad = evaluated_grad_;
+  double energy = evaluated_energy_;
+  if (x_ != evaluated_x_ || collapsed_) energy = monitor_.gradient(x_, grad);
+  accept(x_, energy, grad, shift_);
 }
 
 void KinsolMinimizer::finish_at_the_end(int flag) {
-  // x_ holds KINSOL's last iterate: record it unless the setup already did.
-  if (stop_ == Stop::kNone && x_ != iterate_) {
-    Eigen::VectorXd grad = evaluated_grad_;
-    double energy = evaluated_energy_;
-    if (x_ != evaluated_x_ || collapsed_) energy = monitor_.gradient(x_, grad);
-    accept(x_, energy, grad);
-  }
+  record_last_iterate();
   const std::string end = "gradient norm " + format(gradient_norm_) + " (tolerance " + format(monitor_.tolerance()) + ")";
   if (stop_ == Stop::kInterrupted)
     return monitor_.finish(Status::kInterrupted,
@@ -495,7 +595,7 @@ void KinsolMinimizer::finish_at_the_end(int flag) {
       if (collapsed_)
         return monitor_.finish(Status::kLineSearchFailed,
                                name + ": a line-search trial point had E = +inf (a collapsed triangle or a fold) at " +
-                                   end,
+                                   end + jacobian_report(),
                                energy_, gradient_norm_);
       break;
     default:
@@ -512,11 +612,14 @@ std::string KinsolMinimizer::descent_report() const {
 
 // direct: in how many Newton systems J was indefinite (solved by LDLᵀ).
 std::string KinsolMinimizer::jacobian_report() const {
-  if (krylov_ || direct_systems_ == 0) return "";
-  const std::string systems = std::to_string(direct_systems_) + " Newton systems";
-  if (indefinite_systems_ == 0) return "; J positive definite in all " + systems;
-  return "; J indefinite in " + std::to_string(indefinite_systems_) + " of " + systems + " (LDL^T; up to " +
-         std::to_string(most_negative_pivots_) + " negative eigenvalues)";
+  std::string report;
+  const std::string systems = " of " + std::to_string(monitor_.summary().linear_solves) + " Newton systems";
+  if (projected_systems_ > 0) report += "; J the projected Hessian in " + std::to_string(projected_systems_) + systems;
+  if (shifted_systems_ > 0) report += "; J shifted into positive definiteness in " + std::to_string(shifted_systems_) + systems;
+  if (!krylov_ && indefinite_systems_ > 0)
+    report += "; J indefinite in " + std::to_string(indefinite_systems_) + " of " + std::to_string(direct_systems_) +
+              " Newton systems (LDL^T; up to " + std::to_string(most_negative_pivots_) + " negative eigenvalues)";
+  return report + restart_;
 }
 
 // The iterate meets the tolerance: stationary. Whether it is a minimum or a

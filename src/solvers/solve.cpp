@@ -59,6 +59,14 @@ KinsolLinearSolver kinsol_linear_solver_from_string(const std::string& name) {
   throw InputError("unknown kinsol linear solver '" + name + "' (known: direct, krylov)");
 }
 
+std::string to_string(KinsolJacobian jacobian) { return jacobian == KinsolJacobian::kPhased ? "phased" : "exact"; }
+
+KinsolJacobian kinsol_jacobian_from_string(const std::string& name) {
+  for (auto jacobian : {KinsolJacobian::kPhased, KinsolJacobian::kExact})
+    if (name == to_string(jacobian)) return jacobian;
+  throw InputError("unknown kinsol jacobian '" + name + "' (known: phased, exact)");
+}
+
 std::string to_string(Status status) {
   switch (status) {
     case Status::kConverged: return "converged";
