@@ -1,7 +1,7 @@
 // The hemisphere turned inside out through its fixed rim (scenes/hemisphere.toml:
 // K = 4, η = 1e-4, ‖∇E‖ <= 1e-6), every backend from the linear interpolation
 // (docs/stability.md, "Snap-through"): newton, newton-cg, ipopt and kinsol
-// (direct, its phased Jacobian) end at a verified minimum where the path
+// (both variants, its phased Jacobian) end at a verified minimum where the path
 // jumps to the mirror image in one step (two such minima, E within 1e-3 of
 // each other); dfp and lbfgs end against the fold barrier and say so. About
 // 20 s in all: labelled slow.
@@ -11,7 +11,6 @@
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
 #include <string>
-#include <vector>
 
 #include "solver_support.h"
 
@@ -51,17 +50,7 @@ TEST_P(Hemisphere, EndsAtAVerifiedMinimumOrAgainstAFold) {
   }
 }
 
-// kinsol with its krylov variant is left out: it ends against a fold after
-// 60 iterations (its Krylov solves keep the exact Hessian where it is
-// indefinite, where direct falls back to the projected one; docs/backends.md).
-std::vector<BackendCase> hemisphere_cases() {
-  std::vector<BackendCase> cases;
-  for (const BackendCase& c : backend_cases())
-    if (!(c.backend == Backend::kKinsol && c.variant == KinsolLinearSolver::kKrylov)) cases.push_back(c);
-  return cases;
-}
-
-INSTANTIATE_TEST_SUITE_P(Backends, Hemisphere, ::testing::ValuesIn(hemisphere_cases()),
+INSTANTIATE_TEST_SUITE_P(Backends, Hemisphere, ::testing::ValuesIn(backend_cases()),
                          [](const ::testing::TestParamInfo<BackendCase>& c) { return c.param.label; });
 
 }  // namespace

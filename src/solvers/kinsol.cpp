@@ -175,6 +175,7 @@ class KinsolMinimizer {
 
   SparseCholesky preconditioner_;
   bool preconditioner_analysed_ = false, preconditioner_ready_ = false;
+  bool preconditioner_exact_ = false;  // of the exact Hessian (else of the projected one)
   int last_krylov_iterations_ = 0;
 
   // direct: the factorisation of J = H + σI.
@@ -267,8 +268,11 @@ int KinsolMinimizer::preconditioner_setup(N_Vector u, N_Vector, N_Vector, N_Vect
 // factorisation when CG needed more than kRefreshAfter iterations with it.
 int KinsolMinimizer::setup_preconditioner(const Eigen::VectorXd& u) {
   if (!start_iteration(u)) return -1;
-  projected_systems_ += !phase_.exact();
-  if (preconditioner_ready_ && last_krylov_iterations_ <= kRefreshAfter) return 0;
+  const bool phase_turned = preconditioner_exact_ != phase_.exact();
+  if (preconditioner_ready_ && !phase_turned && last_krylov_iterations_ <= kRefreshAfter) {
+    projected_systems_ += !phase_.exact();
+    return 0;
+  }
   if (!preconditioner_analysed_) monitor_.linear_algebra([&] { preconditioner_.analyze(hessian_); });
   preconditioner_analysed_ = true;
   // The ladder starts from σ at every refresh (~4 factorisations a refresh
@@ -276,8 +280,16 @@ int KinsolMinimizer::setup_preconditioner(const Eigen::VectorXd& u) {
   // last shift that worked, as newton does, stalled the end on the finger
   // (|grad E| ~3e-4 with steps ~0.01 for 50 iterations): the preconditioner
   // stays shifted where H is already positive definite.
-  const double floor = negligible_shift(hessian_);
-  const double shift = factorize_positive_definite(monitor_, preconditioner_, hessian_, shift_, floor);
+  double shift = factorize_positive_definite(monitor_, preconditioner_, hessian_, shift_, negligible_shift(hessian_));
+  if (shift > shift_ && !exact_jacobian_ && phase_.exact() && phase_.falls_back()) {
+    // H + σI is indefinite (HessianPhase): the projected Hessian is this iteration's Jacobian.
+    phase_.indefinite(gradient_norm_);
+    Eigen::VectorXd grad;
+    assemble(u, grad);
+    shift = factorize_positive_definite(monitor_, preconditioner_, hessian_, shift_, negligible_shift(hessian_));
+  }
+  preconditioner_exact_ = phase_.exact();
+  projected_systems_ += !phase_.exact();
   preconditioner_ready_ = shift >= 0;
   if (!preconditioner_ready_) {
     stop_ = Stop::kError;
