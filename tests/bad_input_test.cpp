@@ -369,6 +369,7 @@ std::vector<BadArguments> bad_arguments(const BadInputTest& t) {
            {"--start-scale", "1e60", "scaled by 9.9999999999999995e+59: coordinates too large"},
            {"--backend", "simplex", "unknown backend"},
            {"--kinsol-linear-solver", "lu", "unknown kinsol linear solver"},
+           {"--kinsol-jacobian", "projected", "unknown kinsol jacobian"},
            {"--ipopt-option", "tol", "NAME=VALUE"},
            {"--memory", "-1", "memory"},
            {"--wolfe-c1", "0", "wolfe-c1"},
