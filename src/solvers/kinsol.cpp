@@ -362,15 +362,16 @@ int KinsolMinimizer::factorize_jacobian() {
   if (!positive_definite_ && !exact_jacobian_) {
     const double floor = phase_.exact() ? resolved_eigenvalue(hessian_) : negligible_shift(hessian_);
     double tau = std::max(floor, 0.25 * ladder_shift_);
-    for (int attempt = 0; attempt < kMaxShiftIncreases && !positive_definite_; ++attempt, tau *= 4)
-      if ((positive_definite_ = factorize_cholesky(shift_ + tau))) {
-        shift_ += tau;
-        ladder_shift_ = tau;
-        ++shifted_systems_;
-      }
-    if (positive_definite_) return SUNLS_SUCCESS;
+    for (int attempt = 0; attempt < kMaxShiftIncreases; ++attempt, tau *= 4) {
+      if (!factorize_cholesky(shift_ + tau)) continue;
+      positive_definite_ = true;
+      shift_ += tau;
+      ladder_shift_ = tau;
+      ++shifted_systems_;
+      return SUNLS_SUCCESS;
+    }
     stop_ = Stop::kError;
-    error_ = "the Jacobian could not be made positive definite (shift up to " + format(tau) + ")";
+    error_ = "the Jacobian could not be made positive definite (shift up to " + format(tau / 4) + ")";
     return SUNLS_PACKAGE_FAIL_UNREC;
   }
   if (positive_definite_) return SUNLS_SUCCESS;
