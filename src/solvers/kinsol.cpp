@@ -135,8 +135,10 @@ class KinsolMinimizer {
     exact_jacobian_ = true;
     phase_.stop_projecting();
   }
-  double assemble(const Eigen::VectorXd& u, Eigen::VectorXd& grad);
-  void accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad, double shift);
+  void assemble(const Eigen::VectorXd& u);
+  void fall_back_to_projected();
+  void record(const Eigen::VectorXd& u);
+  void accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad);
   double rigid_shift(double gradient_norm) const {
     return rigid_radius_ > 0 ? kRigidShiftFactor * gradient_norm / rigid_radius_ : 0.0;
   }
@@ -169,7 +171,6 @@ class KinsolMinimizer {
 
   // The linearisation at the current iterate: the phase's Hessian.
   HessianPhase phase_;
-  Eigen::VectorXd linearised_at_;
   Eigen::SparseMatrix<double> hessian_;
   double shift_ = 0.0;  // σ
 
@@ -210,32 +211,33 @@ int KinsolMinimizer::residual(N_Vector u, N_Vector f, void* self) {
 // record the iterate reached (all but the first setup of a KINSol call), and
 // decide whether to go on. Returns false to stop KINSOL.
 bool KinsolMinimizer::start_iteration(const Eigen::VectorXd& u) {
-  Eigen::VectorXd grad;
-  const bool was_exact = phase_.exact();
-  const double step_shift = shift_;  // of the system whose step led to u
-  const double energy = assemble(u, grad);
-  if (setups_++ > 0) accept(u, energy, grad, step_shift);
+  if (setups_++ > 0) record(u);
   if (stop_ != Stop::kNone) return false;
-  if (phase_.exact() != was_exact) assemble(u, grad);  // the step turned the phase exact
+  assemble(u);
   return true;
 }
 
 // The phase's Jacobian at u (docs/backends.md, "kinsol"): the exact Hessian,
-// or its semidefinite projection lifted off its null space. Returns E(u).
-double KinsolMinimizer::assemble(const Eigen::VectorXd& u, Eigen::VectorXd& grad) {
-  double energy = 0.0;
+// or its semidefinite projection lifted off its null space.
+void KinsolMinimizer::assemble(const Eigen::VectorXd& u) {
+  Eigen::VectorXd grad;
   if (phase_.exact()) {
-    energy = monitor_.hessian(u, hessian_, grad);
+    monitor_.hessian(u, hessian_, grad);
     shift_ = rigid_shift(grad.norm());
   } else {
-    energy = monitor_.projected_hessian(u, hessian_, grad);
+    monitor_.projected_hessian(u, hessian_, grad);
     shift_ = std::max(rigid_shift(grad.norm()), negligible_shift(hessian_));
   }
-  linearised_at_ = u;
-  return energy;
 }
 
-void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad, double shift) {
+// The exact Hessian at the iterate is not positive definite (HessianPhase):
+// the projected one is this iteration's Jacobian.
+void KinsolMinimizer::fall_back_to_projected() {
+  phase_.indefinite(gradient_norm_);
+  assemble(iterate_);
+}
+
+void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad) {
   // The line-search step t of u = iterate + t · direction (t also absorbs
   // KINSOL's halvings and step-length cap). The iterates resolve t only to
   // about ε‖u‖/‖direction‖: a full step within that of 1 is reported as 1.
@@ -246,7 +248,7 @@ void KinsolMinimizer::accept(const Eigen::VectorXd& u, double energy, const Eige
   energy_rises_ += energy > energy_ + kEnergyRoundOff * std::abs(energy_);
   energy_ = energy;
   gradient_norm_ = grad.norm();
-  if (!monitor_.record(++iteration_, iterate_, energy_, gradient_norm_, step, shift))
+  if (!monitor_.record(++iteration_, iterate_, energy_, gradient_norm_, step, shift_))
     stop_ = Stop::kInterrupted;
   else if (gradient_norm_ <= monitor_.tolerance())
     stop_ = Stop::kConverged;
@@ -282,10 +284,7 @@ int KinsolMinimizer::setup_preconditioner(const Eigen::VectorXd& u) {
   // stays shifted where H is already positive definite.
   double shift = factorize_positive_definite(monitor_, preconditioner_, hessian_, shift_, negligible_shift(hessian_));
   if (shift > shift_ && !exact_jacobian_ && phase_.exact() && phase_.falls_back()) {
-    // H + σI is indefinite (HessianPhase): the projected Hessian is this iteration's Jacobian.
-    phase_.indefinite(gradient_norm_);
-    Eigen::VectorXd grad;
-    assemble(u, grad);
+    fall_back_to_projected();  // H + σI needed a shift
     shift = factorize_positive_definite(monitor_, preconditioner_, hessian_, shift_, negligible_shift(hessian_));
   }
   preconditioner_exact_ = phase_.exact();
@@ -352,27 +351,24 @@ int KinsolMinimizer::factorize_jacobian() {
   ++direct_systems_;
   positive_definite_ = factorize_cholesky(shift_);
   if (!positive_definite_ && !exact_jacobian_ && phase_.exact() && phase_.falls_back()) {
-    // An indefinite exact Hessian: the projected one is this iteration's Jacobian.
-    phase_.indefinite(gradient_norm_);
-    Eigen::VectorXd grad;
-    assemble(linearised_at_, grad);
+    fall_back_to_projected();
     positive_definite_ = factorize_cholesky(shift_);
   }
   projected_systems_ += !phase_.exact();
   if (!positive_definite_ && !exact_jacobian_) {
     const double floor = phase_.exact() ? resolved_eigenvalue(hessian_) : negligible_shift(hessian_);
-    double tau = std::max(floor, 0.25 * ladder_shift_);
-    for (int attempt = 0; attempt < kMaxShiftIncreases; ++attempt, tau *= 4) {
-      if (!factorize_cholesky(shift_ + tau)) continue;
-      positive_definite_ = true;
-      shift_ += tau;
-      ladder_shift_ = tau;
-      ++shifted_systems_;
-      return SUNLS_SUCCESS;
+    const double shift = factorize_positive_definite(monitor_, cholesky_, hessian_,
+                                                     shift_ + std::max(floor, 0.25 * ladder_shift_), floor);
+    if (shift < 0) {
+      stop_ = Stop::kError;
+      error_ = "the Jacobian H + tau I could not be made positive definite";
+      return SUNLS_PACKAGE_FAIL_UNREC;
     }
-    stop_ = Stop::kError;
-    error_ = "the Jacobian could not be made positive definite (shift up to " + format(tau / 4) + ")";
-    return SUNLS_PACKAGE_FAIL_UNREC;
+    positive_definite_ = true;
+    ladder_shift_ = shift - shift_;
+    shift_ = shift;
+    ++shifted_systems_;
+    return SUNLS_SUCCESS;
   }
   if (positive_definite_) return SUNLS_SUCCESS;
   return monitor_.linear_algebra([&] {
@@ -568,13 +564,18 @@ void KinsolMinimizer::run() {
   finish_at_the_end(flag);
 }
 
-// x_ holds KINSOL's last iterate: record it unless the setup already did.
-void KinsolMinimizer::record_last_iterate() {
-  if (stop_ != Stop::kNone || x_ == iterate_) return;
+// Records the iterate u that KINSOL reached, with E and ∇E from its last
+// residual evaluation when that was at u.
+void KinsolMinimizer::record(const Eigen::VectorXd& u) {
   Eigen::VectorXd grad = evaluated_grad_;
   double energy = evaluated_energy_;
-  if (x_ != evaluated_x_ || collapsed_) energy = monitor_.gradient(x_, grad);
-  accept(x_, energy, grad, shift_);
+  if (u != evaluated_x_ || collapsed_) energy = monitor_.gradient(u, grad);
+  accept(u, energy, grad);
+}
+
+// x_ holds KINSOL's last iterate: record it unless the setup already did.
+void KinsolMinimizer::record_last_iterate() {
+  if (stop_ == Stop::kNone && x_ != iterate_) record(x_);
 }
 
 void KinsolMinimizer::finish_at_the_end(int flag) {
