@@ -13,6 +13,12 @@ K = 4, --gtol 1e-6, one thread and the caps --max-time / --max-iter.
 
   /usr/bin/python3 bench/stability_matrix.py BUILD OUT [--jobs 2] [--max-time 10] [--max-iter 2000]
                                             [--scenes A,B] [--etas A,B] [--backends A,B] [--quick]
+                                            [--precondition-every N] [--reference JSON]
+
+--precondition-every N is passed to the dfp and lbfgs cells (their preconditioned form);
+--reference JSON (another run's stability_matrix.json) pools that run's verified minima with
+this run's when the minima are labelled, so that "A" means the lowest of both (the other
+run's cells are not written again).
 
 --quick (the CTest test bench_stability_matrix_quick, label suite): the plate and the
 hemisphere, eta 1e-4 and 10, newton and lbfgs, 3 s a cell, so that the driver cannot rot.
@@ -168,14 +174,16 @@ def prepare(exe, name, out):
     return cases, len(v0)
 
 
-def cell(exe, out, scene, size, case, eta, backend, max_time, max_iter):
+def cell(exe, out, scene, size, case, eta, backend, max_time, max_iter, precondition_every):
     start, end, fixed, start_scale, end_scale = case
     stem = "%s_%s_eta%s_%s" % (scene, size, eta, backend)
     with tempfile.TemporaryDirectory() as tmp:
         solve_out = os.path.join(tmp, "out")
-        command = solve_command(exe, start, end, fixed, solve_out,
-                        ["--backend", backend, "--eta", eta, "--gtol", GTOL, "--max-time", str(max_time),
-                         "--max-iter", str(max_iter)], start_scale, end_scale)
+        extra = ["--backend", backend, "--eta", eta, "--gtol", GTOL, "--max-time", str(max_time),
+                 "--max-iter", str(max_iter)]
+        if precondition_every and backend in ("dfp", "lbfgs"):
+            extra += ["--precondition-every", str(precondition_every)]
+        command = solve_command(exe, start, end, fixed, solve_out, extra, start_scale, end_scale)
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
         result = run(command, env=env)
         report_path = os.path.join(solve_out, "report.json")
@@ -194,10 +202,11 @@ def cell(exe, out, scene, size, case, eta, backend, max_time, max_iter):
     return row
 
 
-def label_minima(rows):
-    """Minimum A, B, ... per (scene, size, eta): distinct verified minima by path energy (1e-6 relative)."""
+def label_minima(rows, reference=()):
+    """Minimum A, B, ... per (scene, size, eta): distinct verified minima by path energy (1e-6 relative),
+    among rows and the reference rows (another run's)."""
     groups = {}
-    for row in rows:
+    for row in list(rows) + [dict(r) for r in reference]:
         if row.get("verified_minimum"):
             groups.setdefault((row["scene"], row["size"], row["eta"]), []).append(row)
     for members in groups.values():
@@ -290,6 +299,8 @@ def main():
     parser.add_argument("--backends", default=",".join(BACKENDS))
     parser.add_argument("--etas", default=",".join(ETAS))
     parser.add_argument("--quick", action="store_true", help="a small matrix that exercises every step")
+    parser.add_argument("--precondition-every", type=int, default=0, help="dfp, lbfgs: their preconditioned form")
+    parser.add_argument("--reference", default="", help="another run's stability_matrix.json: its minima count too")
     args = parser.parse_args()
     if args.quick:
         args.scenes, args.etas, args.backends, args.max_time = "plate,hemisphere", "1e-4,10", "newton,lbfgs", 3
@@ -308,7 +319,8 @@ def main():
     jobs = [(s, z, eta, b) for s in scenes for z in SIZES for eta in etas for b in backends]
     rows = []
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-        futures = [pool.submit(cell, exe, args.out, s, z, cases[s][z], eta, b, args.max_time, args.max_iter)
+        futures = [pool.submit(cell, exe, args.out, s, z, cases[s][z], eta, b, args.max_time, args.max_iter,
+                               args.precondition_every)
                    for s, z, eta, b in jobs]
         for n, future in enumerate(concurrent.futures.as_completed(futures), 1):
             row = future.result()
@@ -318,10 +330,12 @@ def main():
                   flush=True)
     order = {key: i for i, key in enumerate(jobs)}
     rows.sort(key=lambda r: order[(r["scene"], r["size"], r["eta"], r["backend"])])
-    label_minima(rows)
+    reference = json.load(open(args.reference))["cells"] if args.reference else []
+    label_minima(rows, reference)
     commit = run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"]).stdout.strip()
     stamp = {"commit": commit, "date": began.isoformat(timespec="seconds"), "cores": os.cpu_count(),
              "jobs": args.jobs, "steps": STEPS, "gtol": GTOL, "max_time": args.max_time, "max_iter": args.max_iter,
+             "precondition_every": args.precondition_every, "reference": args.reference,
              "vertices": vertices, "beyond": {s: SCENES[s][4] for s in scenes},
              "command": "bench/stability_matrix.py " + " ".join(sys.argv[1:]),
              "seconds": (datetime.datetime.now() - began).total_seconds()}

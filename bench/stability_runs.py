@@ -10,6 +10,7 @@ machine]). Used for docs/stability.md ("Snap-through", "Stiff bending").
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set finger-eta --max-time 600
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set finger-continuation --max-time 240 --jobs 2
   /usr/bin/python3 bench/stability_runs.py BUILD OUT --set plate-cascade --jobs 2
+  (--backends and --names pick a subset of a set's backends and runs)
 
 finger-continuation: the finger at eta = 1 (direct), 10 and 100 from the linear interpolation ("direct") and
 with --eta-from 1 (continuation in eta), to --gtol 1e-7 eta (above the round-off floor of grad E,
@@ -70,6 +71,7 @@ def main():
     parser.add_argument("--set", required=True, choices=["hemisphere", "finger-eta", "finger-continuation", "plate-cascade"])
     parser.add_argument("--jobs", type=int, default=1, help="solves at a time (one thread each)")
     parser.add_argument("--backends", default="", help="comma-separated subset")
+    parser.add_argument("--names", default="", help="comma-separated subset of the set's runs, e.g. finger_eta10_from1")
     parser.add_argument("--tag", default="", help="suffix of the file names, e.g. before")
     parser.add_argument("--max-time", default="600")
     parser.add_argument("--max-iter", default="2000")
@@ -102,14 +104,16 @@ def main():
                "second_order_checked": s.get("second_order_checked"),
                "negative_eigenvalues": s.get("negative_eigenvalues"), "saddle_escapes": s.get("saddle_escapes"),
                "min_edge_normal_sum": normal_sum, "wall_seconds_shared_machine": round(wall, 1),
-               "per_level": " ".join("%d:%s:%.10g" % (l["vertices"], l["status"], l["path_energy"])
+               "per_level": " ".join("%d:%s:%s" % (l["vertices"], l["status"],
+                                                   "-" if l["path_energy"] is None else "%.10g" % l["path_energy"])
                                      for l in report.get("per_level", [])),
                "message": s.get("message")}
         print(",".join(str(row[k]) for k in list(row)[:-1]), flush=True)
         return row
 
     jobs = [(name, scene, extra, backend) for name, scene, extra, backends in runs(args.set) for backend in backends
-            if not args.backends or backend in args.backends.split(",")]
+            if (not args.backends or backend in args.backends.split(","))
+            and (not args.names or name in args.names.split(","))]
     with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
         rows = [row for row in pool.map(lambda job: run_one(*job), jobs) if row]
     with open(os.path.join(args.out, "%s%s.csv" % (args.set, suffix)), "w", newline="") as f:

@@ -253,6 +253,15 @@ TEST_P(BackendInterface, InvalidInputThrowsAndLeavesXAlone) {
   o = options();
   o.ipopt_options = {{"", "1"}};
   expect_invalid(o, "ipopt option without a name");
+  o = options();
+  o.precondition_every = -1;
+  expect_invalid(o, "precondition every -1");
+  if (o.backend == Backend::kDfp) {
+    o = options();
+    o.precondition_every = 10;
+    o.dense_inverse = true;
+    expect_invalid(o, "a preconditioned dense inverse");
+  }
   EXPECT_TRUE(options().validate().empty());
 
   // A vertex of face 0 of shell 1 moved onto another, a vertex of face 5 of

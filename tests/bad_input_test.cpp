@@ -372,6 +372,7 @@ std::vector<BadArguments> bad_arguments(const BadInputTest& t) {
            {"--kinsol-jacobian", "projected", "unknown kinsol jacobian"},
            {"--ipopt-option", "tol", "NAME=VALUE"},
            {"--memory", "-1", "memory"},
+           {"--precondition-every", "-1", "precondition-every"},
            {"--wolfe-c1", "0", "wolfe-c1"},
            {"--wolfe-c2", "1.5", "wolfe-c2"},
            {"--levels", "0", "levels"},

@@ -254,6 +254,25 @@ TEST(SolveCascade, AStopOnTheCoarseLevelStillGivesAFinePath) {
   EXPECT_DOUBLE_EQ(r.summary.path_energy, e.energy(e.unknowns(r.shells)));
 }
 
+// The time limit is the cascade's, not each solve's: a coarse level that
+// uses it up stops the cascade there (status and message say so), and the
+// finer level is not started with a time limit of its own.
+TEST(SolveCascade, TheTimeLimitBoundsTheWholeCascade) {
+  const PinnedPlate plate;
+  CascadeOptions o;
+  o.steps = 8;
+  o.base = one_thread();
+  o.base.backend = Backend::kDfp;  // thousands of iterations to the paper's criterion on the plate
+  o.base.max_iterations = 1000000;
+  o.base.max_time = 0.3;
+  const CascadeResult r = solve_cascade(same_mesh_twice(plate.scene), kMaterial, o);
+  EXPECT_EQ(r.summary.status, Status::kTimeLimit) << r.summary.message;
+  EXPECT_NE(r.summary.message.find("stopped at the time limit on level 1 of 2"), std::string::npos)
+      << r.summary.message;
+  EXPECT_EQ(r.per_level.size(), 1u) << "level 2 never started";
+  EXPECT_EQ(r.steps, 4);
+}
+
 TEST(SolveCascade, AutoStepsRefinesUntilESettles) {
   const PinnedPlate plate;
   CascadeOptions o;

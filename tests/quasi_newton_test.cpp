@@ -257,6 +257,94 @@ TEST(QuasiNewtonApproximations, SkipAndCountPairsWithoutPositiveCurvature) {
   }
 }
 
+// With a preconditioner M the limited-memory forms start from H₀ = γ M⁻¹
+// (γ of the latest pair): each must equal its update applied pair by pair
+// to that H₀ as a dense matrix (BFGS: H ← VᵀHV + ρssᵀ, V = I − ρysᵀ; DFP:
+// H ← H − Hyyᵀ H/(yᵀHy) + ssᵀ/(yᵀs)), also after M is replaced.
+TEST(QuasiNewtonApproximations, PreconditionedFormsMatchTheirRecursionsFromGammaMInverse) {
+  Rng rng(11);
+  constexpr int n = 9, pairs = 5;
+  const Quadratic f = random_quadratic(n, rng);
+  std::vector<VectorXd> s(pairs), y(pairs);
+  for (int i = 0; i < pairs; ++i) {
+    s[i] = random_vector(rng, n, 1.0);
+    y[i] = f.a * s[i] + 0.05 * random_vector(rng, n, 1.0);  // near the quadratic's curvature
+    ASSERT_GT(y[i].dot(s[i]), 0);
+  }
+  const auto dense_recursion = [&](const MatrixXd& m_inverse, bool dfp) {
+    const double gamma = y.back().dot(s.back()) / y.back().dot(m_inverse * y.back());
+    MatrixXd h = gamma * m_inverse;
+    for (int i = 0; i < pairs; ++i) {
+      const double rho = 1.0 / y[i].dot(s[i]);
+      if (dfp) {
+        const VectorXd hy = h * y[i];
+        h = h - hy * hy.transpose() / y[i].dot(hy) + rho * s[i] * s[i].transpose();
+      } else {
+        const MatrixXd v = MatrixXd::Identity(n, n) - rho * y[i] * s[i].transpose();
+        h = v.transpose() * h * v + rho * s[i] * s[i].transpose();
+      }
+    }
+    return h;
+  };
+  const MatrixXd m1 = random_quadratic(n, rng).a, m2 = f.a;
+  const MatrixXd m1_inverse = m1.inverse(), m2_inverse = m2.inverse();
+  const VectorXd v = random_vector(rng, n, 1.0);
+  for (bool dfp : {false, true}) {
+    SCOPED_TRACE(dfp ? "limited dfp" : "lbfgs");
+    auto h = dfp ? make_limited_dfp(pairs, InitialScaling::kLatestPair) : make_lbfgs(pairs);
+    const auto set = [&](const MatrixXd& m) {
+      h->set_preconditioner([m](const VectorXd& r, VectorXd& z) { z = m.llt().solve(r); });
+    };
+    set(m1);
+    EXPECT_LT((h->apply(v) - m1_inverse * v).norm(), 1e-12 * (m1_inverse * v).norm()) << "no pairs: H = M⁻¹";
+    for (int i = 0; i < pairs; ++i) ASSERT_TRUE(h->update(s[i], y[i]));
+    const VectorXd expected1 = dense_recursion(m1_inverse, dfp) * v;
+    EXPECT_LT((h->apply(v) - expected1).norm(), 1e-10 * expected1.norm());
+    set(m2);
+    const VectorXd expected2 = dense_recursion(m2_inverse, dfp) * v;
+    EXPECT_LT((h->apply(v) - expected2).norm(), 1e-10 * expected2.norm());
+    EXPECT_GT((expected2 - expected1).norm(), 1e-3 * expected1.norm()) << "the two preconditioners differ";
+  }
+  EXPECT_THROW(make_dense_dfp(n)->set_preconditioner([](const VectorXd& r, VectorXd& z) { z = r; }), InputError);
+}
+
+// With the exact Hessian of a quadratic as M, the first direction −M⁻¹∇f is
+// the Newton step, tried first at t = 1 and accepted: one iteration.
+TEST(QuasiNewtonSolve, ThePreconditionedFirstStepIsNewtonsOnAQuadratic) {
+  Rng rng(5);
+  const Quadratic f = random_quadratic(12, rng);
+  const Objective objective{[&](const VectorXd& x) { return 0.5 * x.dot(f.a * x) - f.b.dot(x); },
+                            [&](const VectorXd& x, VectorXd& g) {
+                              g = f.a * x - f.b;
+                              return 0.5 * x.dot(f.a * x) - f.b.dot(x);
+                            },
+                            {}};
+  for (bool dfp : {false, true}) {
+    auto h = dfp ? make_limited_dfp(5, InitialScaling::kLatestPair) : make_lbfgs(5);
+    QuasiNewtonControl c;
+    c.tolerance = 1e-10;
+    c.max_iterations = 100;
+    c.record = [](int, double, double, double) { return true; };
+    int builds = 0;
+    c.precondition_every = 3;
+    c.precondition = [&](const VectorXd&, InverseHessianApproximation& approximation) {
+      ++builds;
+      approximation.set_preconditioner([&](const VectorXd& r, VectorXd& z) { z = f.a.llt().solve(r); });
+      return std::string();
+    };
+    VectorXd x = random_vector(rng, 12, 1.0);
+    const QuasiNewtonResult r = minimize_quasi_newton(objective, *h, c, x);
+    EXPECT_EQ(r.status, Status::kConverged) << r.message;
+    EXPECT_EQ(r.iterations, 1) << (dfp ? "dfp" : "lbfgs");
+    EXPECT_EQ(builds, 1);
+    // Without it the same start takes several iterations (the test can tell).
+    auto plain = dfp ? make_limited_dfp(5, InitialScaling::kLatestPair) : make_lbfgs(5);
+    c.precondition = nullptr;
+    x = random_vector(rng, 12, 1.0);
+    EXPECT_GT(minimize_quasi_newton(objective, *plain, c, x).iterations, 3);
+  }
+}
+
 // ---------------------------------------------------------------------------
 // 3. Solves on the small scenes
 
@@ -272,6 +360,23 @@ QuasiNewtonControl control_to(double tolerance, int max_iterations) {
   c.max_iterations = max_iterations;
   c.record = [](int, double, double, double) { return true; };
   return c;
+}
+
+// A preconditioner that cannot be built ends the solve with kError and its reason.
+TEST(QuasiNewtonSolve, APreconditionerFailureEndsTheSolveWithItsReason) {
+  const SmallScene s = small_scenes()[2];
+  const PathEnergy e = make_energy(s.scene, s.steps);
+  QuasiNewtonControl c = control_to(1e-8, 100);
+  c.precondition_every = 2;
+  int builds = 0;
+  c.precondition = [&](const VectorXd&, InverseHessianApproximation&) {
+    return ++builds < 3 ? std::string() : std::string("no factor today");
+  };
+  VectorXd x = e.linear_interpolation();
+  const QuasiNewtonResult r = minimize_quasi_newton(path_objective(e), *make_lbfgs(5), c, x);
+  EXPECT_EQ(r.status, Status::kError);
+  EXPECT_EQ(r.message, "no factor today");
+  EXPECT_EQ(r.iterations, 4) << "built before iterations 1, 3 and (failing) 5";
 }
 
 // Every accepted step of dfp and lbfgs up to the paper's criterion satisfies
@@ -299,6 +404,25 @@ TEST(QuasiNewtonSolve, StrongWolfeHoldsAtEveryAcceptedStep) {
       EXPECT_EQ(steps, r.iterations);
       EXPECT_EQ(failures, 0);
       std::printf("%s %s: %d steps checked (%s)\n", s.label.c_str(), dfp ? "dfp" : "lbfgs", steps, r.message.c_str());
+    }
+  }
+}
+
+// Preconditioned by the projected Hessian, dfp and lbfgs reach the tight
+// tolerance of the second-order backends (1e-9 ‖∇E₀‖) on every small scene
+// and agree with newton as they do (E to 1e-8, shells to 1e-6), in far fewer
+// iterations than without (printed; e.g. the first-order tolerances of
+// backend_interface_test need thousands on the plate).
+TEST(QuasiNewtonSolve, PreconditionedAgreesWithNewtonToTheTightTolerance) {
+  for (const SmallScene& s : small_scenes()) {
+    PathEnergy e = make_energy(s.scene, s.steps);
+    for (Backend backend : {Backend::kDfp, Backend::kLbfgs}) {
+      BackendCase c;
+      c.label = to_string(backend) + " preconditioned";
+      c.backend = backend;
+      c.precondition_every = 10;
+      c.max_iterations = 1000;
+      expect_agrees_with_newton(c, e, s.label);
     }
   }
 }

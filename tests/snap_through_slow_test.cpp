@@ -3,8 +3,9 @@
 // (docs/stability.md, "Snap-through"): newton, newton-cg, ipopt and kinsol
 // (both variants, its phased Jacobian) end at a verified minimum where the path
 // jumps to the mirror image in one step (two such minima, E within 1e-3 of
-// each other); dfp and lbfgs end against the fold barrier and say so. About
-// 20 s in all: labelled slow.
+// each other); dfp and lbfgs end against the fold barrier and say so, and
+// preconditioned by the projected Hessian (--precondition-every 10) end at a
+// verified minimum too. About 25 s in all: labelled slow.
 
 #include <gtest/gtest.h>
 
@@ -36,18 +37,20 @@ TEST_P(Hemisphere, EndsAtAVerifiedMinimumOrAgainstAFold) {
   o.max_iterations = 2000;
   const SolverSummary newton = solve(e, tight_options(e, start), reference);
   ASSERT_EQ(newton.status, Status::kConverged) << newton.message;
-  const SolverSummary summary = solve_and_print(c.label + ", hemisphere", e, o, x);
-  if (!gradient_only(c.backend)) {
+  const auto expect_minimum = [&](const SolverSummary& summary) {
     ASSERT_EQ(summary.status, Status::kConverged) << summary.message;
     EXPECT_EQ(summary.negative_eigenvalues, 0);
     EXPECT_NEAR(summary.path_energy, newton.path_energy, 1e-3 * newton.path_energy);
     EXPECT_GT(e.min_edge_normal_sum(x), 1.9);  // smooth shells
-  } else {
-    EXPECT_EQ(summary.status, Status::kLineSearchFailed) << summary.message;
-    EXPECT_NE(summary.message.find("were folds"), std::string::npos) << summary.message;
-    EXPECT_LT(e.min_edge_normal_sum(x), 0.1);
-    EXPECT_NE(summary.message.rfind("NONE", 0), 0u) << "a flag KINSOL does not name, named: " << summary.message;
-  }
+  };
+  const SolverSummary summary = solve_and_print(c.label + ", hemisphere", e, o, x);
+  if (!gradient_only(c.backend)) return expect_minimum(summary);
+  EXPECT_EQ(summary.status, Status::kLineSearchFailed) << summary.message;
+  EXPECT_NE(summary.message.find("were folds"), std::string::npos) << summary.message;
+  EXPECT_LT(e.min_edge_normal_sum(x), 0.1);
+  x = start;
+  o.precondition_every = 10;
+  expect_minimum(solve_and_print(c.label + " preconditioned, hemisphere", e, o, x));
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, Hemisphere, ::testing::ValuesIn(backend_cases()),

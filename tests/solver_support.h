@@ -233,7 +233,8 @@ inline ::testing::AssertionResult holds_the_end_state(const SolverSummary& s, co
 //   and two energies, the summary's gradients are the last record's, no
 //   Hessian, no skipped update (the strong Wolfe conditions give yᵀs > 0).
 inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int interior_shells,
-                                                    KinsolLinearSolver variant = KinsolLinearSolver::kDirect) {
+                                                    KinsolLinearSolver variant = KinsolLinearSolver::kDirect,
+                                                    int precondition_every = 0) {
   std::ostringstream why;
   const long n = s.iterations;
   const auto count = [&why](const char* what, long value, long low, long high) {
@@ -283,7 +284,15 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       break;
     case Backend::kDfp:
     case Backend::kLbfgs:
-      count("Hessians", s.hessian_evaluations, 0, 0);
+      // A preconditioner (projected Hessian) before iterations 1, 1 + every, ...
+      if (precondition_every == 0) {
+        count("Hessians", s.hessian_evaluations, 0, 0);
+        count("factorisations", s.factorizations, 0, 0);
+      } else {
+        const long builds = (n + precondition_every - 1) / precondition_every;
+        count("Hessians", s.hessian_evaluations, builds, builds);
+        count("factorisations", s.factorizations, builds * interior_shells, kAny);
+      }
       count("skipped updates", s.skipped_updates, 0, 0);
       if (!s.history.empty()) count("gradients", s.gradient_evaluations, s.history.back().gradient_evaluations,
                                     s.history.back().gradient_evaluations);
@@ -358,10 +367,13 @@ struct BackendCase {
   // iterations, kinsol passes, 2e-16 in E with K = 4, but doubles the
   // suite's time).
   int rigid_motion_steps = 3;
+  int precondition_every = 0;  // dfp, lbfgs: SolverOptions::precondition_every
 
   // Options for a solve on one thread to kRelativeTolerance · ‖∇E(start)‖.
   SolverOptions options(const PathEnergy& e, const VectorXd& start) const {
-    return tight_options(e, start, backend, variant);
+    SolverOptions o = tight_options(e, start, backend, variant);
+    o.precondition_every = precondition_every;
+    return o;
   }
 };
 
@@ -447,7 +459,7 @@ inline void expect_agrees_with_newton(const BackendCase& c, PathEnergy& e, const
   EXPECT_EQ(s.gradient_tolerance, o.gradient_tolerance);
   ASSERT_FALSE(c.converged_word.empty());
   EXPECT_NE(s.message.find(c.converged_word), std::string::npos) << s.message;
-  EXPECT_TRUE(counts_consistent(s, e.steps() - 1, c.variant));
+  EXPECT_TRUE(counts_consistent(s, e.steps() - 1, c.variant, c.precondition_every));
   EXPECT_TRUE(holds_the_end_state(s, e, x));
   if (c.monotone) {
     EXPECT_TRUE(decreases_monotonically(s));

@@ -131,7 +131,8 @@ struct CascadeOptions {
   /// base.backend everywhere.
   std::vector<Backend> backends;
   /// The finest level's solver: its tolerance (negative: the paper's
-  /// criterion), iteration limit (per solve), threads, backend options and
+  /// criterion), iteration limit (per solve), time limit (max_time: for the
+  /// whole cascade, each solve getting what is left), threads, backend options and
   /// progress callback (called for every solve and temporal refinement; when
   /// it returns false the cascade stops). A coarser level is solved to the
   /// looser of the paper's criterion and the finest tolerance scaled by

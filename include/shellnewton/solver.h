@@ -101,6 +101,11 @@ struct SolverOptions {
   int memory = 0;
   /// dfp: keep the dense inverse-Hessian approximation (small problems only).
   bool dense_inverse = false;
+  /// dfp, lbfgs: start the approximation from H₀ = γ M⁻¹, M newton-cg's
+  /// preconditioner (the shell blocks of the projected Hessian, coupled in
+  /// time), rebuilt at the iterate every this many iterations; 0: H₀ = γ I,
+  /// the paper's method (docs/backends.md, "Preconditioned quasi-Newton").
+  int precondition_every = 0;
   /// dfp, lbfgs: strong Wolfe constants of the line search, 0 < c1 < c2 < 1.
   double wolfe_c1 = 1e-4;
   double wolfe_c2 = 0.9;

@@ -155,6 +155,9 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
        "saddles too)"},
       {"ipopt-option", &s.ipopt_options, "ipopt: NAME=VALUE passed to Ipopt (repeatable; in a scene an array)"},
       {"memory", &s.memory, "dfp, lbfgs: correction pairs kept (0: the backend's default)"},
+      {"precondition-every", &s.precondition_every,
+       "dfp, lbfgs: H0 from the projected Hessian's shell blocks (newton-cg's preconditioner), rebuilt every N "
+       "iterations (0: H0 = gamma I, the paper's)"},
       {"wolfe-c1", &s.wolfe_c1, "dfp, lbfgs: sufficient-decrease constant of the strong Wolfe line search"},
       {"wolfe-c2", &s.wolfe_c2, "dfp, lbfgs: curvature constant of the strong Wolfe line search (c1 < c2 < 1)"},
       {"reduction", &s.reduction, "cascade: node factor between consecutive levels, 0 < F < 1"},
@@ -163,7 +166,9 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
        true},
       {"write-levels", &s.write_levels,
        "write every level of the cascade (level_<l>_start.ply, _end.ply, _fixed.txt, coarsest first) into this folder"},
-      {"max-time", &s.max_time, "stop after the iteration that passes this many seconds (0: no limit); exit status 2"},
+      {"max-time", &s.max_time,
+       "stop after the iteration that passes this many seconds of the whole run, every level and stage (0: no "
+       "limit); exit status 2"},
       {"no-second-order-check", &s.no_second_order_check,
        "skip the check that the end point is a minimum (huge problems): the status is then stationary, not converged"},
   };

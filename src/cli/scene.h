@@ -42,6 +42,7 @@ struct SolveSettings {
   std::string kinsol_jacobian = "phased";
   std::vector<std::string> ipopt_options;  ///< "name=value", repeatable
   int memory = 0;
+  int precondition_every = 0;
   double wolfe_c1 = SolverOptions{}.wolfe_c1, wolfe_c2 = SolverOptions{}.wolfe_c2;
   double max_time = SolverOptions{}.max_time;
   bool no_second_order_check = false;

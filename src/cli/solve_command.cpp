@@ -188,6 +188,8 @@ SolverOptions checked_options(SolveSettings& settings) {
   options.backend = backends.back();
   require(settings.memory >= 0, "memory", "must be >= 1 (or 0 for the backend's default)");
   options.memory = settings.memory;
+  require(settings.precondition_every >= 0, "precondition-every", "must be >= 0 (0: no preconditioner)");
+  options.precondition_every = settings.precondition_every;
   options.wolfe_c1 = settings.wolfe_c1;
   options.wolfe_c2 = settings.wolfe_c2;
   require(settings.wolfe_c1 > 0 && settings.wolfe_c1 < settings.wolfe_c2, "wolfe-c1", "need 0 < wolfe-c1 < wolfe-c2");
@@ -295,6 +297,7 @@ void note_unused_settings(const SolveSettings& settings, const CLI::App& app, co
       {"kinsol-jacobian", {Backend::kKinsol}},
       {"ipopt-option", {Backend::kIpopt}},
       {"memory", {Backend::kDfp, Backend::kLbfgs}},
+      {"precondition-every", {Backend::kDfp, Backend::kLbfgs}},
       {"wolfe-c1", {Backend::kDfp, Backend::kLbfgs}},
       {"wolfe-c2", {Backend::kDfp, Backend::kLbfgs}},
   };

@@ -131,8 +131,15 @@ class Cascade {
     SolverOptions options = options_.base;
     options.backend = level_backend(options_, l);
     options.gradient_tolerance = tolerance(l, steps);
+    // The time limit is the cascade's: each solve gets what is left (a
+    // solve given none stops after its first iteration).
+    if (options.max_time > 0) options.max_time = std::max(options.max_time - seconds_since(started_), 1e-9);
     return options;
   }
+
+  /// Whether the cascade's time limit has passed (a solve that ended at its
+  /// limit then stops the cascade).
+  bool out_of_time() const { return options_.base.max_time > 0 && seconds_since(started_) >= options_.base.max_time; }
 
   CascadeStage stage(CascadeStage::Kind kind, int l, int steps, double eta = 0.0) const {
     const Level& level = levels_.levels[static_cast<std::size_t>(l)];
@@ -167,7 +174,9 @@ class Cascade {
     last_ = options_.level_solver ? options_.level_solver(energy, options, x) : solve(energy, options, x);
     last_level_ = l;
     shells = energy.shells(x);
-    if (last_.status == Status::kInterrupted || last_.status == Status::kError) stop(l, where, last_.status);
+    if (last_.status == Status::kInterrupted || last_.status == Status::kError ||
+        (last_.status == Status::kTimeLimit && out_of_time()))
+      stop(l, where, last_.status);
     return last_;
   }
 
@@ -200,9 +209,10 @@ class Cascade {
                             level_options(l, steps), &problems);
     for (const SolverSummary& problem : problems) {
       summary.refinement_iterations += problem.iterations;
-      if (problem.status != Status::kInterrupted) continue;
-      summary.status = Status::kInterrupted;
-      stop(l, "temporal refinement to K = " + std::to_string(steps));
+      const bool time_limit = problem.status == Status::kTimeLimit && out_of_time();
+      if (problem.status != Status::kInterrupted && !time_limit) continue;
+      summary.status = problem.status;
+      stop(l, "temporal refinement to K = " + std::to_string(steps), problem.status);
     }
     summary.refinement_seconds += seconds_since(started);
   }
@@ -233,7 +243,10 @@ class Cascade {
     if (stopped_) return;
     stopped_ = true;
     stop_status_ = status;
-    stopped_in_ = std::string(status == Status::kError ? "failed" : "interrupted") + " on level " + std::to_string(l + 1) + " of " +
+    const char* what = status == Status::kError       ? "failed"
+                       : status == Status::kTimeLimit ? "stopped at the time limit"
+                                                      : "interrupted";
+    stopped_in_ = std::string(what) + " on level " + std::to_string(l + 1) + " of " +
                   std::to_string(levels_.levels.size()) + " (" + where + ")";
   }
 
@@ -268,6 +281,7 @@ class Cascade {
   const CascadeLevels& levels_;
   const Material& material_;
   const CascadeOptions& options_;
+  const Clock::time_point started_ = Clock::now();
   std::vector<int> steps_;
   bool stopped_ = false;
   Status stop_status_ = Status::kInterrupted;

@@ -5,12 +5,13 @@
 // is the BFGS update of the direct Hessian approximation with s and y
 // swapped, so it inherits the compact representation of Byrd, Nocedal and
 // Schnabel (1994, Thm 2.3) with the same swap: for the pairs S = [s_i],
-// Y = [y_i], oldest first, and H₀ = γ I,
-//   H = γ I − [γY  S] M⁻¹ [γYᵀ; Sᵀ],   M = [γ YᵀY  L; Lᵀ  −D],
+// Y = [y_i], oldest first, and H₀ = γ M⁻¹ (M = I without a preconditioner),
+// Z = M⁻¹ Y,
+//   H = γ M⁻¹ − [γZ  S] N⁻¹ [γZᵀ; Sᵀ],   N = [γ YᵀZ  L; Lᵀ  −D],
 // L the strictly lower triangle of YᵀS (L_ij = y_iᵀ s_j, i > j) and
-// D = diag(y_iᵀ s_i). YᵀY and YᵀS are kept up to date with 3m dot products
-// per pair, and H v costs 4m dot/axpy products and a 2m×2m LU solve:
-// O(m n + m³) per iteration.
+// D = diag(y_iᵀ s_i). YᵀZ and YᵀS are kept up to date with 3m dot products
+// per pair, and H v costs 4m dot/axpy products, a 2m×2m LU solve and one
+// M⁻¹: O(m n + m³) per iteration. A new M recomputes Z (m solves).
 //
 // Evaluations: the line search (line_search.h) evaluates E at every trial
 // point and ∇E only where the sufficient decrease holds, so an iteration
@@ -24,9 +25,11 @@
 #include <cstdio>
 #include <deque>
 #include <limits>
+#include <optional>
 #include <shellnewton/errors.h>
 
 #include "solvers/monitor.h"
+#include "solvers/shell_preconditioner.h"
 
 namespace shellnewton::detail {
 namespace {
@@ -65,12 +68,26 @@ class LimitedMemory : public InverseHessianApproximation {
 
   // Stores the pair; returns true when the oldest was dropped to make room.
   bool store(const VectorXd& s, const VectorXd& y, double ys) {
-    if (scaling_ == InitialScaling::kLatestPair || !scaled_) gamma_ = ys / y.squaredNorm();
-    scaled_ = true;
     pairs_.push_back({s, y, ys});
+    if (scaling_ == InitialScaling::kLatestPair || !scaled_) gamma_ = ys / y.dot(precondition(y));
+    scaled_ = true;
     if (static_cast<int>(pairs_.size()) <= memory_) return false;
     pairs_.pop_front();
     return true;
+  }
+
+  void set_preconditioner(Preconditioner preconditioner) override {
+    preconditioner_ = std::move(preconditioner);
+    if (scaled_ && scaling_ == InitialScaling::kLatestPair)
+      gamma_ = pairs_.back().ys / pairs_.back().y.dot(precondition(pairs_.back().y));
+  }
+
+  // M⁻¹ v.
+  VectorXd precondition(const VectorXd& v) const {
+    if (!preconditioner_) return v;
+    VectorXd z;
+    preconditioner_(v, z);
+    return z;
   }
 
   const int memory_;
@@ -78,6 +95,7 @@ class LimitedMemory : public InverseHessianApproximation {
   std::deque<Pair> pairs_;
   double gamma_ = 1.0;
   bool scaled_ = false;
+  Preconditioner preconditioner_;
 };
 
 class Lbfgs final : public LimitedMemory {
@@ -92,7 +110,7 @@ class Lbfgs final : public LimitedMemory {
       alpha[i] = pairs_[i].s.dot(q) / pairs_[i].ys;
       q -= alpha[i] * pairs_[i].y;
     }
-    q *= gamma_;
+    q = gamma_ * precondition(q);
     for (std::size_t i = 0; i < pairs_.size(); ++i)
       q += (alpha[i] - pairs_[i].y.dot(q) / pairs_[i].ys) * pairs_[i].s;
     return q;
@@ -108,45 +126,59 @@ class LimitedDfp final : public LimitedMemory {
 
   VectorXd apply(const VectorXd& v) const override {
     const Eigen::Index k = static_cast<Eigen::Index>(pairs_.size());
-    if (k == 0) return v;
+    if (k == 0) return precondition(v);
     Eigen::MatrixXd middle(2 * k, 2 * k);
     const Eigen::MatrixXd lower = yts_.triangularView<Eigen::StrictlyLower>();
-    middle << gamma_ * yty_, lower, lower.transpose(), -Eigen::MatrixXd(yts_.diagonal().asDiagonal());
+    middle << gamma_ * ytz_, lower, lower.transpose(), -Eigen::MatrixXd(yts_.diagonal().asDiagonal());
     VectorXd projections(2 * k);
     for (Eigen::Index i = 0; i < k; ++i) {
-      projections[i] = gamma_ * pairs_[i].y.dot(v);
+      projections[i] = gamma_ * z_[static_cast<std::size_t>(i)].dot(v);
       projections[k + i] = pairs_[i].s.dot(v);
     }
     const VectorXd p = middle.partialPivLu().solve(projections);
-    VectorXd hv = gamma_ * v;
-    for (Eigen::Index i = 0; i < k; ++i) hv -= gamma_ * p[i] * pairs_[i].y + p[k + i] * pairs_[i].s;
+    VectorXd hv = gamma_ * precondition(v);
+    for (Eigen::Index i = 0; i < k; ++i) hv -= gamma_ * p[i] * z_[static_cast<std::size_t>(i)] + p[k + i] * pairs_[i].s;
     return hv;
+  }
+
+  void set_preconditioner(Preconditioner preconditioner) override {
+    LimitedMemory::set_preconditioner(std::move(preconditioner));
+    for (std::size_t i = 0; i < pairs_.size(); ++i) z_[i] = precondition(pairs_[i].y);
+    for (std::size_t i = 0; i < pairs_.size(); ++i)
+      for (std::size_t j = 0; j < pairs_.size(); ++j)
+        ytz_(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = pairs_[i].y.dot(z_[j]);
   }
 
  private:
   void add_pair(const VectorXd& s, const VectorXd& y, double ys) override {
     if (store(s, y, ys)) {  // drop the oldest row and column
-      const Eigen::Index kept = yty_.rows() - 1;
-      yty_ = yty_.bottomRightCorner(kept, kept).eval();
+      const Eigen::Index kept = ytz_.rows() - 1;
+      ytz_ = ytz_.bottomRightCorner(kept, kept).eval();
       yts_ = yts_.bottomRightCorner(kept, kept).eval();
+      z_.pop_front();
     }
+    z_.push_back(precondition(y));
     const Eigen::Index k = static_cast<Eigen::Index>(pairs_.size()), last = k - 1;
-    yty_.conservativeResize(k, k);
+    ytz_.conservativeResize(k, k);
     yts_.conservativeResize(k, k);
     for (Eigen::Index i = 0; i < k; ++i) {
-      yty_(i, last) = yty_(last, i) = pairs_[i].y.dot(y);
+      ytz_(i, last) = ytz_(last, i) = pairs_[i].y.dot(z_.back());  // M symmetric: y_iᵀ M⁻¹ y = yᵀ M⁻¹ y_i
       yts_(i, last) = pairs_[i].y.dot(s);
       yts_(last, i) = y.dot(pairs_[i].s);
     }
   }
 
-  Eigen::MatrixXd yty_, yts_;  // YᵀY and YᵀS
+  std::deque<VectorXd> z_;      // M⁻¹ y_i
+  Eigen::MatrixXd ytz_, yts_;  // YᵀM⁻¹Y and YᵀS
 };
 
 class DenseDfp final : public InverseHessianApproximation {
  public:
   explicit DenseDfp(Eigen::Index unknowns) : h_(Eigen::MatrixXd::Identity(unknowns, unknowns)) {}
   VectorXd apply(const VectorXd& v) const override { return h_ * v; }
+  void set_preconditioner(Preconditioner) override {
+    throw InputError("dfp: the dense inverse takes no preconditioner; use the limited-memory form");
+  }
 
  private:
   void add_pair(const VectorXd& s, const VectorXd& y, double ys) override {
@@ -211,6 +243,10 @@ QuasiNewtonResult minimize_quasi_newton(const Objective& objective, InverseHessi
       return finish(Status::kMaxIterations, "stopped after " + std::to_string(control.max_iterations) +
                                                 " iterations with gradient norm " + format(result.gradient_norm));
 
+    if (control.precondition && (iteration - 1) % control.precondition_every == 0) {
+      const std::string failure = control.precondition(x, inverse_hessian);
+      if (!failure.empty()) return finish(Status::kError, failure);
+    }
     const VectorXd direction = -inverse_hessian.apply(grad);
     const LineFunction phi = [&](double t, double* slope) {
       const VectorXd point = x + t * direction;
@@ -221,9 +257,9 @@ QuasiNewtonResult minimize_quasi_newton(const Objective& objective, InverseHessi
       *slope = trial_grad.dot(direction);
       return value;
     };
-    // Before the first pair H = I: a first trial step of unit length; then the
-    // quasi-Newton step t = 1.
-    const double initial_step = iteration == 1 ? 1.0 / result.gradient_norm : 1.0;
+    // Before the first pair H = I: a first trial step of unit length; then
+    // (and with a preconditioner from the start) the quasi-Newton step t = 1.
+    const double initial_step = iteration == 1 && !control.precondition ? 1.0 / result.gradient_norm : 1.0;
     LineSearchOptions line_search = control.line_search;
     line_search.min_step = std::numeric_limits<double>::epsilon() * x.lpNorm<Eigen::Infinity>() /
                            direction.lpNorm<Eigen::Infinity>();
@@ -271,6 +307,24 @@ void minimize_with(SolveMonitor& monitor, const SolverOptions& options, VectorXd
   control.line_search.c1 = options.wolfe_c1;
   control.line_search.c2 = options.wolfe_c2;
   control.line_search.energy_slack = kEnergySlack;
+  std::optional<ShellPreconditioner> preconditioner;
+  Eigen::SparseMatrix<double> hessian;
+  if (options.precondition_every > 0) {
+    control.precondition_every = options.precondition_every;
+    control.precondition = [&](const VectorXd& at, InverseHessianApproximation& approximation) -> std::string {
+      VectorXd gradient;
+      monitor.projected_hessian(at, hessian, gradient);
+      if (!preconditioner) preconditioner.emplace(PreconditionerKind::kTimeCoupled, hessian, monitor.path());
+      const int threads = monitor.path().threads();
+      if (!monitor.linear_algebra(
+              [&] { return preconditioner->update(hessian, at, threads, monitor.summary().factorizations); }))
+        return "a shell block of the projected Hessian could not be made positive definite (the preconditioner)";
+      approximation.set_preconditioner([&, threads](const VectorXd& r, VectorXd& z) {
+        monitor.linear_algebra([&] { preconditioner->apply(r, z, threads); });
+      });
+      return "";
+    };
+  }
   control.record = [&](int iteration, double value, double gradient_norm, double step) {
     monitor.summary().skipped_updates = inverse_hessian.skipped_updates();
     return monitor.record(iteration, x, value, gradient_norm, step);

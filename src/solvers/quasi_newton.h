@@ -20,13 +20,20 @@
 
 namespace shellnewton::detail {
 
+/// z = M⁻¹ r for a symmetric positive definite M ≈ ∇²E.
+using Preconditioner = std::function<void(const Eigen::VectorXd& r, Eigen::VectorXd& z)>;
+
 /// An approximation H of the inverse Hessian built from the pairs
-/// (s, y) = (x₊ − x, ∇E₊ − ∇E) of the accepted steps. H = I before the first pair.
+/// (s, y) = (x₊ − x, ∇E₊ − ∇E) of the accepted steps, from H₀ = γ M⁻¹
+/// (M = I unless a preconditioner is set). H = M⁻¹ before the first pair.
 class InverseHessianApproximation {
  public:
   virtual ~InverseHessianApproximation() = default;
   /// H v.
   virtual Eigen::VectorXd apply(const Eigen::VectorXd& v) const = 0;
+  /// Sets (or replaces) M; the pairs are kept. Only the limited-memory forms
+  /// take one (N&W §7.2: H₀ need not be a multiple of I).
+  virtual void set_preconditioner(Preconditioner preconditioner) = 0;
   /// Adds a pair, or skips it (returns false, counted) when yᵀs <= 0: that
   /// pair would make H indefinite.
   bool update(const Eigen::VectorXd& s, const Eigen::VectorXd& y);
@@ -64,6 +71,13 @@ struct QuasiNewtonControl {
   double tolerance = 0.0;  ///< converged iff ‖∇E‖ <= tolerance
   int max_iterations = 0;
   LineSearchOptions line_search;
+  /// Optional: sets the approximation's preconditioner from the iterate x,
+  /// before the first iteration and then every `precondition_every`
+  /// iterations; returns "" or why it could not (the solve then ends with
+  /// kError). With it the first trial step is the Newton-like −M⁻¹∇E, without
+  /// it a step of unit length.
+  std::function<std::string(const Eigen::VectorXd& x, InverseHessianApproximation& inverse_hessian)> precondition;
+  int precondition_every = 0;
   /// Called at the start (iteration 0) and after every iteration; false stops.
   std::function<bool(int iteration, double value, double gradient_norm, double step)> record;
   /// Optional: called with (x, d, t) for every accepted step x → x + t d.

@@ -95,6 +95,10 @@ std::string SolverOptions::validate() const {
   if (max_saddle_escapes < 0) return "invalid max saddle escapes " + std::to_string(max_saddle_escapes) + ": must be >= 0";
   if (stall_iterations < 0) return "invalid stall iterations " + std::to_string(stall_iterations) + ": must be >= 0";
   if (memory < 0) return "invalid memory " + std::to_string(memory) + ": must be >= 1 (or 0 for the default)";
+  if (precondition_every < 0)
+    return "invalid precondition-every " + std::to_string(precondition_every) + ": must be >= 0 (0: no preconditioner)";
+  if (precondition_every > 0 && dense_inverse && backend == Backend::kDfp)
+    return "precondition-every: the dense inverse of dfp takes no preconditioner";
   if (!(wolfe_c1 > 0 && wolfe_c1 < wolfe_c2 && wolfe_c2 < 1))
     return "invalid strong Wolfe constants c1 = " + std::to_string(wolfe_c1) + ", c2 = " + std::to_string(wolfe_c2) +
            ": need 0 < c1 < c2 < 1";
