@@ -13,7 +13,7 @@ finger does not reach the paper's criterion in 30 minutes: it shows the cap).
   /usr/bin/python3 bench/preconditioned_quasi_newton.py BUILD OUT [--max-time 300]
 
 Writes OUT/preconditioned_quasi_newton.{json,csv,png}; used in docs/backends.md
-("Preconditioned quasi-Newton").
+("dfp and lbfgs with a preconditioner").
 """
 import argparse
 import csv

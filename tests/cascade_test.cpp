@@ -271,6 +271,19 @@ TEST(SolveCascade, TheTimeLimitBoundsTheWholeCascade) {
       << r.summary.message;
   EXPECT_EQ(r.per_level.size(), 1u) << "level 2 never started";
   EXPECT_EQ(r.steps, 4);
+
+  // So with continuation in eta: the first stage uses it up, no other starts.
+  o.eta_from = 1e-3;
+  o.steps = 4;
+  const CascadeResult stiff = solve_cascade(single_level(plate.scene.topology, plate.scene.start, plate.scene.end,
+                                                         plate.scene.fixed),
+                                            Material{kMaterial.lambda, kMaterial.mu, 1.0}, o);
+  EXPECT_EQ(stiff.summary.status, Status::kTimeLimit) << stiff.summary.message;
+  EXPECT_NE(stiff.summary.message.find("on level 1 of 1 (continuation in eta at eta = 1.000e-03)"), std::string::npos)
+      << "message: " << stiff.summary.message;
+  ASSERT_EQ(stiff.per_level.size(), 1u);
+  EXPECT_EQ(stiff.per_level[0].eta_continuation.size(), 1u);
+  EXPECT_EQ(stiff.per_level[0].status, Status::kTimeLimit);
 }
 
 TEST(SolveCascade, AutoStepsRefinesUntilESettles) {

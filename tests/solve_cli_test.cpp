@@ -422,8 +422,9 @@ TEST_F(SolveCliTest, TimeLimitExitsWithTwoAndWritesThePath) {
   const json r = report(out);
   EXPECT_EQ(r["status"], "time_limit");
   EXPECT_EQ(r["converged"], false);
-  EXPECT_GT(r["timings"]["total"].get<double>(), 1.0);
-  EXPECT_LT(r["timings"]["total"].get<double>(), 10.0);
+  // The limit is the whole run's (the solve itself starts a little later).
+  EXPECT_GT(r["wall_seconds"].get<double>(), 1.0);
+  EXPECT_LT(r["wall_seconds"].get<double>(), 10.0);
   EXPECT_NE(r["message"].get<std::string>().find("time limit"), std::string::npos);
   for (int k = 0; k <= 3; ++k) EXPECT_NO_THROW(shellnewton::read_mesh((out / shell_name(k)).string())) << k;
 

@@ -104,7 +104,7 @@ struct SolverOptions {
   /// dfp, lbfgs: start the approximation from H₀ = γ M⁻¹, M newton-cg's
   /// preconditioner (the shell blocks of the projected Hessian, coupled in
   /// time), rebuilt at the iterate every this many iterations; 0: H₀ = γ I,
-  /// the paper's method (docs/backends.md, "Preconditioned quasi-Newton").
+  /// the paper's method (docs/backends.md, "dfp and lbfgs with a preconditioner").
   int precondition_every = 0;
   /// dfp, lbfgs: strong Wolfe constants of the line search, 0 < c1 < c2 < 1.
   double wolfe_c1 = 1e-4;

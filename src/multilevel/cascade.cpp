@@ -88,9 +88,11 @@ class Cascade {
       while (!stopped_) {
         solve_level(l, summary, shells);
         const int steps = steps_of(shells);
-        if (!finest || stopped_ ||
-            (options_.auto_steps ? steps_converged() || 2 * steps > options_.max_steps : steps >= options_.steps))
-          break;
+        const bool last_solve =
+            finest &&
+            (options_.auto_steps ? steps_converged() || 2 * steps > options_.max_steps : steps >= options_.steps);
+        if (!last_solve) stop_if_out_of_time(l, "solve with K = " + std::to_string(steps));
+        if (!finest || last_solve || stopped_) break;
         refine(l, summary, shells, 2 * steps);
       }
       summary.seconds = seconds_since(started);
@@ -137,9 +139,13 @@ class Cascade {
     return options;
   }
 
-  /// Whether the cascade's time limit has passed (a solve that ended at its
-  /// limit then stops the cascade).
-  bool out_of_time() const { return options_.base.max_time > 0 && seconds_since(started_) >= options_.base.max_time; }
+  /// After a solve that more stages follow: when it ended at its time limit
+  /// and the cascade's has passed, the cascade stops there.
+  void stop_if_out_of_time(int l, const std::string& where, Status status) {
+    if (status == Status::kTimeLimit && options_.base.max_time > 0 && seconds_since(started_) >= options_.base.max_time)
+      stop(l, where, Status::kTimeLimit);
+  }
+  void stop_if_out_of_time(int l, const std::string& where) { stop_if_out_of_time(l, where, last_.status); }
 
   CascadeStage stage(CascadeStage::Kind kind, int l, int steps, double eta = 0.0) const {
     const Level& level = levels_.levels[static_cast<std::size_t>(l)];
@@ -174,9 +180,7 @@ class Cascade {
     last_ = options_.level_solver ? options_.level_solver(energy, options, x) : solve(energy, options, x);
     last_level_ = l;
     shells = energy.shells(x);
-    if (last_.status == Status::kInterrupted || last_.status == Status::kError ||
-        (last_.status == Status::kTimeLimit && out_of_time()))
-      stop(l, where, last_.status);
+    if (last_.status == Status::kInterrupted || last_.status == Status::kError) stop(l, where, last_.status);
     return last_;
   }
 
@@ -193,10 +197,12 @@ class Cascade {
       if (options_.on_stage) options_.on_stage(stage(CascadeStage::Kind::kEtaContinuation, l, steps, eta));
       Material material = material_;
       material.eta = eta;
-      const SolverSummary& solved =
-          solve_path(l, material, start_tolerance, shells, "continuation in eta at eta = " + detail::format(eta));
+      const std::string where = "continuation in eta at eta = " + detail::format(eta);
+      const SolverSummary& solved = solve_path(l, material, start_tolerance, shells, where);
       summary.eta_continuation.push_back({eta, solved.status, solved.iterations, solved.path_energy,
                                           solved.gradient_norm, solved.timings.total});
+      stop_if_out_of_time(l, where);
+      if (stopped_) summary.status = solved.status;
     }
   }
 
@@ -207,12 +213,12 @@ class Cascade {
     std::vector<SolverSummary> problems;
     shells = refine_in_time(level.topology, shells, material_, level.fixed_vertices, steps,
                             level_options(l, steps), &problems);
+    const std::string where = "temporal refinement to K = " + std::to_string(steps);
     for (const SolverSummary& problem : problems) {
       summary.refinement_iterations += problem.iterations;
-      const bool time_limit = problem.status == Status::kTimeLimit && out_of_time();
-      if (problem.status != Status::kInterrupted && !time_limit) continue;
-      summary.status = problem.status;
-      stop(l, "temporal refinement to K = " + std::to_string(steps), problem.status);
+      stop_if_out_of_time(l, where, problem.status);
+      if (problem.status == Status::kInterrupted) stop(l, where);
+      if (stopped_) summary.status = stop_status_;
     }
     summary.refinement_seconds += seconds_since(started);
   }

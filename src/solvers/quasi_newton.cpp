@@ -66,10 +66,10 @@ class LimitedMemory : public InverseHessianApproximation {
   };
   LimitedMemory(int memory, InitialScaling scaling) : memory_(memory), scaling_(scaling) {}
 
-  // Stores the pair; returns true when the oldest was dropped to make room.
-  bool store(const VectorXd& s, const VectorXd& y, double ys) {
+  // Stores the pair (my = M⁻¹ y); returns true when the oldest was dropped to make room.
+  bool store(const VectorXd& s, const VectorXd& y, double ys, const VectorXd& my) {
     pairs_.push_back({s, y, ys});
-    if (scaling_ == InitialScaling::kLatestPair || !scaled_) gamma_ = ys / y.dot(precondition(y));
+    if (scaling_ == InitialScaling::kLatestPair || !scaled_) gamma_ = ys / y.dot(my);
     scaled_ = true;
     if (static_cast<int>(pairs_.size()) <= memory_) return false;
     pairs_.pop_front();
@@ -117,7 +117,7 @@ class Lbfgs final : public LimitedMemory {
   }
 
  private:
-  void add_pair(const VectorXd& s, const VectorXd& y, double ys) override { store(s, y, ys); }
+  void add_pair(const VectorXd& s, const VectorXd& y, double ys) override { store(s, y, ys, precondition(y)); }
 };
 
 class LimitedDfp final : public LimitedMemory {
@@ -151,13 +151,14 @@ class LimitedDfp final : public LimitedMemory {
 
  private:
   void add_pair(const VectorXd& s, const VectorXd& y, double ys) override {
-    if (store(s, y, ys)) {  // drop the oldest row and column
+    VectorXd z = precondition(y);
+    if (store(s, y, ys, z)) {  // drop the oldest row and column
       const Eigen::Index kept = ytz_.rows() - 1;
       ytz_ = ytz_.bottomRightCorner(kept, kept).eval();
       yts_ = yts_.bottomRightCorner(kept, kept).eval();
       z_.pop_front();
     }
-    z_.push_back(precondition(y));
+    z_.push_back(std::move(z));
     const Eigen::Index k = static_cast<Eigen::Index>(pairs_.size()), last = k - 1;
     ytz_.conservativeResize(k, k);
     yts_.conservativeResize(k, k);
