@@ -14,7 +14,8 @@ machine]). Used for docs/stability.md ("Snap-through", "Stiff bending").
 
 finger-continuation: the finger at eta = 1 (direct), 10 and 100 from the linear interpolation ("direct") and
 with --eta-from 1 (continuation in eta), to --gtol 1e-7 eta (above the round-off floor of grad E,
-which grows with E); kinsol only with continuation (direct it fails at its first iteration).
+which grows with E); kinsol only with continuation (with its former exact Jacobian it failed
+direct at its first iteration; the finger-eta set runs it direct).
 
 plate-cascade: the plate rolled up (no fixed vertices, K = 8, --gtol 1e-5) on one level and as a
 three-level cascade (98, 327 and 1 089 vertices, K = 2, 4, 8); the CSV's per_level column gives

@@ -136,6 +136,9 @@ class KinsolMinimizer {
     phase_.stop_projecting();
   }
   void assemble(const Eigen::VectorXd& u);
+  // Whether an exact J that is not positive definite may be replaced by the
+  // projected one (the phased Jacobian before its projected phase stalled).
+  bool may_fall_back() const { return !exact_jacobian_ && phase_.exact() && phase_.falls_back(); }
   void fall_back_to_projected();
   void record(const Eigen::VectorXd& u);
   void accept(const Eigen::VectorXd& u, double energy, const Eigen::VectorXd& grad);
@@ -283,7 +286,7 @@ int KinsolMinimizer::setup_preconditioner(const Eigen::VectorXd& u) {
   // (|grad E| ~3e-4 with steps ~0.01 for 50 iterations): the preconditioner
   // stays shifted where H is already positive definite.
   double shift = factorize_positive_definite(monitor_, preconditioner_, hessian_, shift_, negligible_shift(hessian_));
-  if (shift > shift_ && !exact_jacobian_ && phase_.exact() && phase_.falls_back()) {
+  if (shift > shift_ && may_fall_back()) {
     fall_back_to_projected();  // H + σI needed a shift
     shift = factorize_positive_definite(monitor_, preconditioner_, hessian_, shift_, negligible_shift(hessian_));
   }
@@ -336,7 +339,6 @@ int KinsolMinimizer::guarded(F&& work) {
   return trap_.run(std::forward<F>(work), SUNLS_PACKAGE_FAIL_UNREC);
 }
 
-// J = H + σI by CHOLMOD's LLᵀ if positive definite, else by MUMPS' LDLᵀ.
 // phased: J is positive definite, the phase's Hessian (HessianPhase) with
 // newton's shift ladder where the exact one is indefinite; exact: J = H + σI
 // by CHOLMOD's LLᵀ if positive definite, else by MUMPS' LDLᵀ.
@@ -350,7 +352,7 @@ int KinsolMinimizer::factorize_jacobian() {
   };
   ++direct_systems_;
   positive_definite_ = factorize_cholesky(shift_);
-  if (!positive_definite_ && !exact_jacobian_ && phase_.exact() && phase_.falls_back()) {
+  if (!positive_definite_ && may_fall_back()) {
     fall_back_to_projected();
     positive_definite_ = factorize_cholesky(shift_);
   }
@@ -624,7 +626,8 @@ std::string KinsolMinimizer::descent_report() const {
   return "; E rose in " + std::to_string(energy_rises_) + " of " + std::to_string(iteration_) + " iterations";
 }
 
-// direct: in how many Newton systems J was indefinite (solved by LDLᵀ).
+// In how many Newton systems J was the projected Hessian, shifted by the
+// ladder or (direct) indefinite and solved by LDLᵀ; and a restart, if any.
 std::string KinsolMinimizer::jacobian_report() const {
   std::string report;
   const std::string systems = " of " + std::to_string(monitor_.summary().linear_solves) + " Newton systems";
