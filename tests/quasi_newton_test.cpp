@@ -112,6 +112,28 @@ TEST(LineSearch, BacktracksFromInfiniteValues) {
   EXPECT_EQ(slope_calls_at_infinity, 0);  // slopes only where E decreased enough
 }
 
+// φ(t) = −t before a barrier at t = 1: φ' never rises, so no strong Wolfe
+// point exists, and the search takes the last point before the barrier.
+TEST(LineSearch, TakesTheSufficientDecreaseAtABarrier) {
+  const LineFunction slide = [](double t, double* slope) {
+    if (slope) *slope = -1.0;
+    return t < 1.0 ? -t : kInf;
+  };
+  const LineSearchResult r = strong_wolfe_line_search(slide, 0.0, -1.0, 0.5, {});
+  ASSERT_EQ(r.status, LineSearchStatus::kAtBarrier) << r.reason;
+  EXPECT_TRUE(step_taken(r.status));
+  EXPECT_LT(r.step, 1.0);
+  EXPECT_GT(r.step, 1.0 - 2 * kBarrierGap);
+  EXPECT_EQ(r.value, -r.step);
+  EXPECT_GT(r.infinite_values, 0);
+  // With no barrier the same slope is a failure: the budget ends the extrapolation.
+  const LineFunction endless = [](double t, double* slope) {
+    if (slope) *slope = -1.0;
+    return -t;
+  };
+  EXPECT_FALSE(step_taken(strong_wolfe_line_search(endless, 0.0, -1.0, 0.5, {}).status));
+}
+
 TEST(LineSearch, FailuresSayWhy) {
   // Not a descent direction.
   const LineFunction rising = [](double t, double* slope) {

@@ -47,6 +47,8 @@ TEST_P(Hemisphere, EndsAtAVerifiedMinimumOrAgainstAFold) {
   if (!gradient_only(c.backend)) return expect_minimum(summary);
   EXPECT_EQ(summary.status, Status::kLineSearchFailed) << summary.message;
   EXPECT_NE(summary.message.find("were folds"), std::string::npos) << summary.message;
+  EXPECT_GT(summary.barrier_steps, 0);  // and the message says what to try
+  EXPECT_NE(summary.message.find("--precondition-every"), std::string::npos) << summary.message;
   EXPECT_LT(e.min_edge_normal_sum(x), 0.1);
   x = start;
   o.precondition_every = 10;

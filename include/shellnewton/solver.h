@@ -165,6 +165,7 @@ struct SolverSummary {
   long krylov_iterations = 0;     ///< newton (CG on a reused factorisation), newton-cg, kinsol (krylov): inner CG/Krylov iterations
   long inertia_corrections = 0;   ///< ipopt: Hessian regularisations for wrong inertia
   long skipped_updates = 0;       ///< dfp, lbfgs: quasi-Newton updates skipped (yᵀs <= 0)
+  long barrier_steps = 0;         ///< dfp, lbfgs: steps that met only the sufficient decrease, E = +∞ (a fold, a flip, a collapse) just beyond
   double path_energy = std::numeric_limits<double>::quiet_NaN();
   double gradient_norm = std::numeric_limits<double>::quiet_NaN();
   double initial_gradient_norm = std::numeric_limits<double>::quiet_NaN();

@@ -169,6 +169,7 @@ Json report_json(const PathEnergy& energy, const SolverSummary& summary, const s
   report["krylov_iterations"] = summary.krylov_iterations;
   report["inertia_corrections"] = summary.inertia_corrections;
   report["skipped_updates"] = summary.skipped_updates;
+  report["barrier_steps"] = summary.barrier_steps;
   report["path_energy"] = summary.path_energy;
   report["gradient_norm"] = summary.gradient_norm;
   report["initial_gradient_norm"] = summary.initial_gradient_norm;

@@ -3,7 +3,8 @@
 // of the path energy. eval_h gives a semidefinite projection of the Hessian
 // far from the minimiser and the exact Hessian near it, the exact one only
 // when a short CG probe finds no negative curvature (option
-// shellnewton_hessian; indefiniteness_probe.h). Linear gauge constraints
+// shellnewton_hessian; indefiniteness_probe.h), and for good once the
+// projected phase has stalled (hessian_phase.h). Linear gauge constraints
 // align each interior shell with its start, removing the rigid motions;
 // the intermediate callback stops Ipopt on shellnewton's test of ‖∇E‖. The
 // design and the measurements behind it: docs/backends.md, "ipopt".
@@ -26,6 +27,7 @@
 #include <utility>
 #include <vector>
 
+#include "solvers/hessian_phase.h"
 #include "solvers/indefiniteness_probe.h"
 #include "solvers/monitor.h"
 #include "solvers/rigid_modes.h"
@@ -244,18 +246,37 @@ class PathProblem : public Ipopt::TNLP {
   // projected step once ‖∇E‖ is below retry_below_ or the projection has
   // stopped paying (the step did not halve ‖∇E‖); projected again after an
   // exact step that needed an inertia correction.
+  // A projected phase that has not cut ‖∇E‖ by kRetryRatio within
+  // HessianPhase::kStallIterations iterations of a failed exact try has
+  // stalled (stiff bending): the exact Hessian then takes over for good,
+  // unprobed, its indefiniteness left to Ipopt's inertia correction.
   void choose_hessian(double step, double regularization) {
-    if (!projected_first_) return;
+    if (!projected_first_ || exact_for_good_) return;
     // In Newton's basin (an uncorrected exact step cut ‖∇E‖ by kRetryRatio
     // or more) the next exact Hessian is not probed.
     probe_next_ = !(step_hessian_exact_ && regularization == 0 &&
                     recorded_gradient_norm_ <= kRetryRatio * step_gradient_norm_);
     if (step_hessian_exact_ && regularization > 0) {
-      exact_ = false;
-      retry_below_ = kRetryRatio * step_gradient_norm_;
-    } else if (!step_hessian_exact_ && step == 1.0) {
-      const bool slow = recorded_gradient_norm_ > kSlowRatio * step_gradient_norm_;
-      exact_ = slow || recorded_gradient_norm_ <= retry_below_;
+      exact_failed(step_gradient_norm_);
+    } else if (!step_hessian_exact_) {
+      if (projected_since_failure_ >= 0 && ++projected_since_failure_ >= HessianPhase::kStallIterations) {
+        exact_ = exact_for_good_ = true;
+      } else if (step == 1.0) {
+        const bool slow = recorded_gradient_norm_ > kSlowRatio * step_gradient_norm_;
+        exact_ = slow || recorded_gradient_norm_ <= retry_below_;
+      }
+    }
+  }
+
+  // The exact Hessian at an iterate with gradient norm g was indefinite: the
+  // projected one until ‖∇E‖ is below kRetryRatio · g. The stall count runs
+  // from the first failure and restarts only once ‖∇E‖ has been cut so.
+  void exact_failed(double gradient_norm) {
+    exact_ = false;
+    retry_below_ = kRetryRatio * gradient_norm;
+    if (projected_since_failure_ < 0 || gradient_norm <= kRetryRatio * failed_at_gradient_norm_) {
+      projected_since_failure_ = 0;
+      failed_at_gradient_norm_ = gradient_norm;
     }
   }
 
@@ -296,11 +317,9 @@ class PathProblem : public Ipopt::TNLP {
     cache_.x = x;
     if (exact_) {
       cache_.energy = monitor_.hessian(cache_.x, hessian_, cache_.gradient);
-      const bool probed = probe_ && probe_next_ && std::isfinite(cache_.energy);
-      if (probed && probe_->indefinite(monitor_, hessian_, x, cache_.gradient)) {
-        exact_ = false;  // as after an exact step that needed a correction
-        retry_below_ = kRetryRatio * cache_.gradient.norm();
-      }
+      const bool probed = probe_ && probe_next_ && !exact_for_good_ && std::isfinite(cache_.energy);
+      if (probed && probe_->indefinite(monitor_, hessian_, x, cache_.gradient))
+        exact_failed(cache_.gradient.norm());  // as after an exact step that needed a correction
     }
     if (!exact_) cache_.energy = monitor_.projected_hessian(cache_.x, hessian_, cache_.gradient);
     cache_.valid = true;
@@ -373,6 +392,9 @@ class PathProblem : public Ipopt::TNLP {
   bool probe_next_ = true;                     // whether the next exact Hessian is probed
   const bool projected_first_;
   bool exact_;                      // the phase: which Hessian eval_h gives next
+  bool exact_for_good_ = false;     // the projected phase stalled
+  int projected_since_failure_ = -1;    // the stall count (-1: no exact try failed yet)
+  double failed_at_gradient_norm_ = 0.0;  // ‖∇E‖ where the count started
   bool step_hessian_exact_ = true;  // the Hessian of the step in progress: exact or projected,
   double step_shift_ = 0.0;         // with this shift β,
   double step_gradient_norm_ = 0.0;  // at a point with this ‖∇E‖

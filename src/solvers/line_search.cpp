@@ -75,6 +75,8 @@ class Search {
   // value so far, and φ'(lo)·(hi − lo) < 0.
   LineSearchResult zoom(Point lo, Point hi) {
     for (;;) {
+      if (std::isinf(hi.value) && lo.t > 0 && std::abs(hi.t - lo.t) <= kBarrierGap * lo.t)
+        return accept(lo, LineSearchStatus::kAtBarrier);
       if (result_.value_evaluations >= options_.max_evaluations) return budget_exhausted(lo.t, hi.t);
       const double a = std::min(lo.t, hi.t), b = std::max(lo.t, hi.t);
       if (b - a <= 4 * std::numeric_limits<double>::epsilon() * b || b <= options_.min_step)
@@ -110,8 +112,8 @@ class Search {
   }
   bool curvature_holds(const Point& p) const { return std::abs(p.slope) <= options_.c2 * std::abs(slope0_); }
 
-  LineSearchResult accept(const Point& p) {
-    result_.status = LineSearchStatus::kAccepted;
+  LineSearchResult accept(const Point& p, LineSearchStatus status = LineSearchStatus::kAccepted) {
+    result_.status = status;
     result_.step = p.t;
     result_.value = p.value;
     result_.slope = p.slope;

@@ -11,6 +11,11 @@
 // Near round-off (LineSearchOptions::energy_slack) the approximate Wolfe
 // conditions of Hager & Zhang replace the sufficient decrease.
 //
+// Against a barrier (φ = +∞ just beyond the best point so far) a strong
+// Wolfe point need not exist before it: near a fold φ' falls without bound.
+// The search then takes that point, which satisfies the sufficient decrease
+// (kAtBarrier).
+//
 // Evaluations: φ(t) first and φ'(t) only where the sufficient decrease holds
 // (only there does the curvature condition decide anything). A trial point
 // therefore costs an energy, and a gradient when it decreases E enough; the
@@ -43,14 +48,23 @@ using LineFunction = std::function<double(double t, double* slope)>;
 
 enum class LineSearchStatus {
   kAccepted,        ///< t satisfies the strong Wolfe conditions
+  kAtBarrier,       ///< t satisfies the sufficient decrease; φ = +∞ within kBarrierGap · t beyond it
   kNotDescent,      ///< φ'(0) >= 0
   kBudget,          ///< no such t within max_evaluations
   kRoundOff,        ///< the bracket shrank to the round-off of t, or below min_step
 };
 
+/// How close (relative to t) a barrier must be for kAtBarrier.
+inline constexpr double kBarrierGap = 1e-3;
+
+/// Whether a step was taken: the strong Wolfe conditions, or the sufficient decrease at a barrier.
+inline bool step_taken(LineSearchStatus status) {
+  return status == LineSearchStatus::kAccepted || status == LineSearchStatus::kAtBarrier;
+}
+
 struct LineSearchResult {
   LineSearchStatus status = LineSearchStatus::kBudget;
-  double step = 0.0;   ///< the accepted t (kAccepted)
+  double step = 0.0;   ///< the accepted t (kAccepted, kAtBarrier)
   double value = 0.0;  ///< φ(step)
   double slope = 0.0;  ///< φ'(step)
   int value_evaluations = 0;

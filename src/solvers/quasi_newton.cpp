@@ -266,12 +266,13 @@ QuasiNewtonResult minimize_quasi_newton(const Objective& objective, InverseHessi
                            direction.lpNorm<Eigen::Infinity>();
     const LineSearchResult search =
         strong_wolfe_line_search(phi, result.value, grad.dot(direction), initial_step, line_search);
-    if (search.status != LineSearchStatus::kAccepted)
+    if (!step_taken(search.status))
       return finish(Status::kLineSearchFailed, "line search failed in iteration " + std::to_string(iteration) +
                                                    ": " + search.reason + "; gradient norm " +
                                                    format(result.gradient_norm) + " (tolerance " +
                                                    format(control.tolerance) + ")");
     if (control.on_step) control.on_step(x, direction, search.step);
+    result.barrier_steps += search.status == LineSearchStatus::kAtBarrier;
     // The accepted point is the last one whose gradient the search took.
     inverse_hessian.update(trial - x, trial_grad - grad);
     const bool energy_unresolved =
@@ -330,8 +331,13 @@ void minimize_with(SolveMonitor& monitor, const SolverOptions& options, VectorXd
     monitor.summary().skipped_updates = inverse_hessian.skipped_updates();
     return monitor.record(iteration, x, value, gradient_norm, step);
   };
-  const QuasiNewtonResult result = minimize_quasi_newton(objective, inverse_hessian, control, x);
+  QuasiNewtonResult result = minimize_quasi_newton(objective, inverse_hessian, control, x);
   monitor.summary().skipped_updates = inverse_hessian.skipped_updates();
+  monitor.summary().barrier_steps = result.barrier_steps;
+  // Steps that ended at folds are the plain form's failure on crumpling shells (docs/stability.md).
+  if (result.status == Status::kLineSearchFailed && result.barrier_steps > 0 && !control.precondition)
+    result.message += "; " + std::to_string(result.barrier_steps) +
+                      " steps ended at a fold or a flip: try --precondition-every 10";
   monitor.finish(result.status, result.message, result.value, result.gradient_norm);
 }
 

@@ -89,6 +89,7 @@ struct QuasiNewtonResult {
   std::string message;
   double value = 0.0, gradient_norm = 0.0;
   int iterations = 0;
+  int barrier_steps = 0;  ///< steps taken at a barrier (LineSearchStatus::kAtBarrier)
 };
 
 /// Minimises from x (left at the last accepted iterate). Throws InputError
