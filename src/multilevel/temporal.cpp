@@ -54,8 +54,8 @@ std::vector<Vertices> halve_steps(const Topology& topology, const std::vector<Ve
             : 1e-4 * std::sqrt(static_cast<double>(refined_steps) * static_cast<double>(topology.num_vertices));
     each.gradient_tolerance = tolerance / (steps * std::sqrt(static_cast<double>(steps)));
   }
-  const bool parallel = solves_in_parallel(options.backend) && steps > 1;
   const int workers = options.threads > 0 ? options.threads : omp_get_max_threads();
+  const bool parallel = solves_in_parallel(options.backend) && steps > 1 && workers > 1;
   if (parallel) each.threads = 1;
 
   // The progress callback is the caller's: one call at a time, and a stop
@@ -77,8 +77,7 @@ std::vector<Vertices> halve_steps(const Topology& topology, const std::vector<Ve
   std::vector<std::exception_ptr> failures(static_cast<std::size_t>(steps));
   std::optional<detail::SerialBlas> serial_blas;  // one BLAS thread per problem, restored after
   if (parallel) serial_blas.emplace();
-#pragma omp parallel for schedule(dynamic, 1) num_threads(workers) if (parallel)
-  for (int k = 0; k < steps; ++k) {
+  const auto solve_step = [&](int k) {
     const auto i = static_cast<std::size_t>(k);
     try {
       middles[i] = middle_shell(topology, shells[i], shells[i + 1], material, fixed, each, summaries[i]);
@@ -88,6 +87,15 @@ std::vector<Vertices> halve_steps(const Topology& topology, const std::vector<Ve
     } catch (...) {
       failures[i] = std::current_exception();
     }
+  };
+  // Not even an inactive parallel region around serial solves: within one,
+  // each of CHOLMOD's own OpenMP regions starts a nested team of threads
+  // anew (docs/multilevel.md, "Temporal refinement").
+  if (parallel) {
+#pragma omp parallel for schedule(dynamic, 1) num_threads(workers)
+    for (int k = 0; k < steps; ++k) solve_step(k);
+  } else {
+    for (int k = 0; k < steps; ++k) solve_step(k);
   }
   for (const std::exception_ptr& failure : failures)
     if (failure) std::rethrow_exception(failure);
