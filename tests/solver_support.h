@@ -243,6 +243,7 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
   constexpr long kAny = std::numeric_limits<long>::max();
   constexpr double kNoBound = std::numeric_limits<double>::infinity();
   const bool quasi_newton = s.backend == Backend::kDfp || s.backend == Backend::kLbfgs;
+  count("barrier steps", s.barrier_steps, 0, quasi_newton ? n : 0);  // at most one per iteration
   // The range of the step (or radius) after the start, and whether the shift must be 0.
   double max_step = kNoBound;
   bool unshifted = false;
