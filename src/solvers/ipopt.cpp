@@ -245,11 +245,11 @@ class PathProblem : public Ipopt::TNLP {
   // The phase for the next Hessian (docs/backends.md): exact after a full
   // projected step once ‖∇E‖ is below retry_below_ or the projection has
   // stopped paying (the step did not halve ‖∇E‖); projected again after an
-  // exact step that needed an inertia correction.
-  // A projected phase that has not cut ‖∇E‖ by kRetryRatio within
-  // HessianPhase::kStallIterations iterations of a failed exact try has
-  // stalled (stiff bending): the exact Hessian then takes over for good,
-  // unprobed, its indefiniteness left to Ipopt's inertia correction.
+  // exact step that needed an inertia correction. A projected phase that has
+  // not cut ‖∇E‖ by kRetryRatio within HessianPhase::kStallIterations
+  // iterations of a failed exact try has stalled (stiff bending): the exact
+  // Hessian then takes over for good, unprobed, its indefiniteness left to
+  // Ipopt's inertia correction.
   void choose_hessian(double step, double regularization) {
     if (!projected_first_ || exact_for_good_) return;
     // In Newton's basin (an uncorrected exact step cut ‖∇E‖ by kRetryRatio
