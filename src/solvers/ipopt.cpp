@@ -308,7 +308,7 @@ class PathProblem : public Ipopt::TNLP {
   // After an exact Hessian that needed a correction, ‖∇E‖ must fall by
   // kRetryRatio (newton's) before the next, unless a projected step kept it
   // above kSlowRatio times its value (linear convergence).
-  static constexpr double kRetryRatio = 0.25, kSlowRatio = 0.5;
+  static constexpr double kRetryRatio = HessianPhase::kRetryRatio, kSlowRatio = 0.5;
 
   // The phase's Hessian at x into hessian_ (E and ∇E into the cache). A
   // projected one gets the shift β = 1e-8 · max |diag H| that its null space

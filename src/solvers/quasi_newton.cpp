@@ -334,10 +334,10 @@ void minimize_with(SolveMonitor& monitor, const SolverOptions& options, VectorXd
   QuasiNewtonResult result = minimize_quasi_newton(objective, inverse_hessian, control, x);
   monitor.summary().skipped_updates = inverse_hessian.skipped_updates();
   monitor.summary().barrier_steps = result.barrier_steps;
-  // Steps that ended at folds are the plain form's failure on crumpling shells (docs/stability.md).
+  // Steps that ended against E = +∞ are the plain form's failure on crumpling shells (docs/stability.md).
   if (result.status == Status::kLineSearchFailed && result.barrier_steps > 0 && !control.precondition)
     result.message += "; " + std::to_string(result.barrier_steps) +
-                      " steps ended at a fold or a flip: try --precondition-every 10";
+                      " steps ended against E = +inf (a fold, a flip or a collapsed triangle): try --precondition-every 10";
   monitor.finish(result.status, result.message, result.value, result.gradient_norm);
 }
 
