@@ -446,7 +446,11 @@ TEST(AutomaticLevels, KeepsTheCoarsestLevelAtAFewHundredFreeVertices) {
   topology.num_vertices = 10242;
   EXPECT_EQ(automatic_levels(topology, {}, 2 * kAutomaticMinTurnDegrees, false), 3) << "a bend: by size";
   EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, false), 1) << "little turn: one level";
-  EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, true), 3) << "unless gradients only";
+  EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, true), 3) << "unless the backend gains";
+  EXPECT_TRUE(cascade_when_mild(Backend::kLbfgs, 0));
+  EXPECT_FALSE(cascade_when_mild(Backend::kLbfgs, 10)) << "preconditioned";
+  for (const Backend backend : {Backend::kNewton, Backend::kNewtonCG, Backend::kKinsol, Backend::kIpopt, Backend::kDfp})
+    EXPECT_FALSE(cascade_when_mild(backend, 0)) << to_string(backend);
 }
 
 TEST(AutomaticLevels, FaceTurnSeesRotationNotScalingOrStretching) {

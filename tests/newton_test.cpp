@@ -350,5 +350,34 @@ TEST(NewtonReuse, AFactorisationServesSeveralIterations) {
   EXPECT_TRUE(counts_consistent(s, e.steps() - 1));
 }
 
+// A warm start (a solved path carried over: SolverOptions::warm_start) takes
+// the exact Hessian from the first iteration, and near a minimiser that is
+// the quadratic step; the projected Hessian's step from there is not.
+TEST(NewtonWarmStart, TheFirstStepIsTheExactNewtonStep) {
+  const Scene scene = bundled_scene("hemisphere/hemisphere_0.ply", "hemisphere/hemisphere_1.ply",
+                                    "hemisphere/hemisphere_fixed.txt");
+  PathEnergy e = make_energy(scene, 2);
+  VectorXd minimum = e.linear_interpolation();
+  const SolverSummary solved = solve(e, tight_options(e, minimum), minimum);
+  ASSERT_EQ(solved.status, Status::kConverged) << solved.message;
+  // Near the minimiser, a thousandth of the way back to the linear interpolation.
+  const VectorXd near = minimum + 1e-3 * (e.linear_interpolation() - minimum);
+  const auto first_reduction = [&](bool warm) {
+    SolverOptions options = tight_options(e, near);
+    options.warm_start = warm;
+    options.max_iterations = 1;
+    VectorXd x = near;
+    const SolverSummary s = solve(e, options, x);
+    EXPECT_EQ(s.history.size(), 2u) << s.message;
+    const double reduction = s.history.back().gradient_norm / s.history.front().gradient_norm;
+    std::printf("warm start %d: |grad E| %.3e -> %.3e\n", warm, s.history.front().gradient_norm,
+                s.history.back().gradient_norm);
+    return reduction;
+  };
+  // Measured: 1.1e-3 against 4.3e-3 (the same step would give equal reductions).
+  const double warm = first_reduction(true), cold = first_reduction(false);
+  EXPECT_LT(warm, 0.5 * cold);
+}
+
 }  // namespace
 }  // namespace shellnewton

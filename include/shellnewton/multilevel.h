@@ -7,6 +7,7 @@
 
 #include <shellnewton/energy.h>
 #include <shellnewton/mesh.h>
+#include <shellnewton/solver.h>
 #include <string>
 #include <vector>
 
@@ -103,14 +104,19 @@ int levels_for_size(const Topology& topology, const std::vector<int>& fixed, dou
 
 /// The number of levels `solve --levels auto` uses: levels_for_size, or one
 /// when the faces turn by less than kAutomaticMinTurnDegrees (`turn_degrees`,
-/// face_turn_degrees) and the finest level's backend uses the Hessian (not
-/// `gradient_only`). From the linear interpolation of such shells, already
-/// close to the geodesic (there is no rotation for it to shorten), that
-/// backend needs a few iterations, and coarse levels cost more than they
-/// save; gradient-only methods, which need hundreds, gain from them still
-/// (docs/multilevel.md, "--levels auto").
+/// face_turn_degrees) unless `cascade_when_mild`. From the linear
+/// interpolation of such shells, already close to the geodesic (there is no
+/// rotation for it to shorten), most backends need fewer iterations on the
+/// finest mesh than coarse levels cost (docs/multilevel.md, "--levels auto").
 int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees,
-                     bool gradient_only, double reduction = 0.3);
+                     bool cascade_when_mild, double reduction = 0.3);
+/// Whether coarse levels pay for the finest level's `backend` even from such
+/// a close start: only for lbfgs with H₀ = γI, which needs hundreds of
+/// iterations from any start and fewer after coarse levels. Not for the
+/// second-order backends (a few iterations), nor dfp, whose coarse levels
+/// take thousands of iterations from a close start, nor a preconditioned
+/// lbfgs (`precondition_every` > 0).
+bool cascade_when_mild(Backend backend, int precondition_every);
 inline constexpr double kAutomaticMinTurnDegrees = 10.0;
 inline constexpr int kAutomaticCoarsestFreeVertices = 300;
 

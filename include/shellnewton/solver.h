@@ -120,6 +120,13 @@ struct SolverOptions {
   /// two-step problems of temporal refinement (refine_in_time).
   std::function<void(const IterationRecord&, const Eigen::VectorXd& x)> iterate_observer;
 
+  /// newton: the start is a path solved on this mesh (--init, or a cascade
+  /// level after temporal refinement), so E is modelled with the exact
+  /// Hessian from the first iteration, not the projected one (which is
+  /// still the fallback where the exact one is indefinite), and the first
+  /// factorisation serves the iterations after it (docs/backends.md, "newton").
+  bool warm_start = false;
+
   // Every backend (src/solvers/second_order_check.h, saddle_escape.h, monitor.h).
   /// At a stationary end point (‖∇E‖ <= tolerance) verify from the exact
   /// Hessian's inertia that it is a minimum (else kSaddle); false skips it

@@ -76,11 +76,19 @@ class Cascade {
         shells = linear.shells(linear.linear_interpolation());
         summary.start = "linear_interpolation";
       }
-      if (l > 0 || initial_path) replace_collapsed_start(l, summary, shells);
+      const bool collapsed = (l > 0 || initial_path) && replace_collapsed_start(l, summary, shells);
+      // A warm start (SolverOptions::warm_start) is a path solved on this
+      // mesh: the user's, or temporal refinement's, whose two-step solves
+      // relax the prolongated shells too. A bare prolongation is not (on the
+      // finger's finest of four levels its exact Hessian is indefinite).
+      warm_ = initial_path && !collapsed;
       if (steps_of(shells) < steps_[static_cast<std::size_t>(l)]) {
         refine(l, summary, shells, steps_[static_cast<std::size_t>(l)]);
         summary.start += ", temporal refinement";
+        warm_ = !collapsed;
       }
+      // (The minimum at η / 10 is not a warm start for η: the stiff energy's
+      // exact Hessian there can be far from positive definite.)
       if (l == 0 && options_.eta_from > 0) continue_in_eta(l, summary, shells);
       // The finest level goes on doubling K (each doubling a level in time)
       // up to the requested K, or until E settles (--steps auto).
@@ -94,6 +102,7 @@ class Cascade {
         if (!last_solve) stop_if_out_of_time(l, "solve with K = " + std::to_string(steps));
         if (!finest || last_solve || stopped_) break;
         refine(l, summary, shells, 2 * steps);
+        warm_ = true;
       }
       summary.seconds = seconds_since(started);
       result_.per_level.push_back(summary);
@@ -157,13 +166,15 @@ class Cascade {
   /// a prolongated vertex can fold a triangle that the coarse mesh did not
   /// have) becomes the level's linear interpolation with as many steps,
   /// before temporal refinement or a solve meets it.
-  void replace_collapsed_start(int l, LevelSummary& summary, std::vector<Vertices>& shells) const {
+  /// Returns whether it did.
+  bool replace_collapsed_start(int l, LevelSummary& summary, std::vector<Vertices>& shells) const {
     const Level& level = levels_.levels[static_cast<std::size_t>(l)];
     PathEnergy energy(level.topology, level.start, level.end, steps_of(shells), material_, level.fixed_vertices);
     energy.set_fold_barrier(options_.base.fold_barrier);
-    if (std::isfinite(energy.energy(energy.unknowns(shells)))) return;
+    if (std::isfinite(energy.energy(energy.unknowns(shells)))) return false;
     shells = energy.shells(energy.linear_interpolation());
     summary.start += " (collapsed triangle: linear interpolation instead)";
+    return true;
   }
 
   /// Solves level l's path `shells` (K = its steps) with `material` to
@@ -171,12 +182,13 @@ class Cascade {
   /// solve, whose summary is last_. An interrupted or failed solve stops the
   /// cascade, `where` naming it.
   const SolverSummary& solve_path(int l, const Material& material, double tolerance, std::vector<Vertices>& shells,
-                                  const std::string& where) {
+                                  const std::string& where, bool warm = false) {
     const Level& level = levels_.levels[static_cast<std::size_t>(l)];
     PathEnergy energy(level.topology, level.start, level.end, steps_of(shells), material, level.fixed_vertices);
     Eigen::VectorXd x = energy.unknowns(shells);
     SolverOptions options = level_options(l, steps_of(shells));
     options.gradient_tolerance = tolerance;
+    options.warm_start = warm;
     last_ = options_.level_solver ? options_.level_solver(energy, options, x) : solve(energy, options, x);
     last_level_ = l;
     shells = energy.shells(x);
@@ -227,7 +239,7 @@ class Cascade {
     const int steps = steps_of(shells);
     if (options_.on_stage) options_.on_stage(stage(CascadeStage::Kind::kSolve, l, steps));
     const SolverSummary& solved =
-        solve_path(l, material_, tolerance(l, steps), shells, "solve with K = " + std::to_string(steps));
+        solve_path(l, material_, tolerance(l, steps), shells, "solve with K = " + std::to_string(steps), warm_);
     summary.steps = steps;
     summary.status = solved.status;
     summary.iterations += solved.iterations;
@@ -289,6 +301,7 @@ class Cascade {
   const CascadeOptions& options_;
   const Clock::time_point started_ = Clock::now();
   std::vector<int> steps_;
+  bool warm_ = false;  ///< whether the level's next solve starts from a solved path
   bool stopped_ = false;
   Status stop_status_ = Status::kInterrupted;
   std::string stopped_in_;

@@ -276,10 +276,14 @@ double face_turn_degrees(const Topology& topology, const Vertices& start, const 
   return *at;
 }
 
-int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees, bool gradient_only,
-                     double reduction) {
+int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees,
+                     bool cascade_when_mild, double reduction) {
   const int by_size = levels_for_size(topology, fixed, reduction);
-  return turn_degrees < kAutomaticMinTurnDegrees && !gradient_only ? 1 : by_size;
+  return turn_degrees < kAutomaticMinTurnDegrees && !cascade_when_mild ? 1 : by_size;
+}
+
+bool cascade_when_mild(Backend backend, int precondition_every) {
+  return backend == Backend::kLbfgs && precondition_every == 0;
 }
 
 int levels_for_size(const Topology& topology, const std::vector<int>& fixed, double reduction) {

@@ -105,7 +105,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   // H indefinite near any iterate, only when H + τI also fails at the
   // ladder's next rung (the rotations' scale). Once the projected phase has
   // stalled the exact Hessian is shifted by the ladder for good.
-  HessianPhase phase;
+  HessianPhase phase(options.warm_start);
   const double radius = rms_radius(monitor.path().shells(x).front());
   double shift = 0.0, shift_decrease = 0.25;
   // Assembles the phase's Hessian; returns β, the smallest shift: the
