@@ -350,33 +350,36 @@ TEST(NewtonReuse, AFactorisationServesSeveralIterations) {
   EXPECT_TRUE(counts_consistent(s, e.steps() - 1));
 }
 
-// A warm start (a solved path carried over: SolverOptions::warm_start) takes
-// the exact Hessian from the first iteration, and near a minimiser that is
-// the quadratic step; the projected Hessian's step from there is not.
-TEST(NewtonWarmStart, TheFirstStepIsTheExactNewtonStep) {
+// A warm start (a path solved on this mesh: SolverOptions::warm_start)
+// factorises the exact Hessian first, and its first step solves the
+// projected system by CG on that factor; the factor then serves the exact
+// systems near the minimiser. A cold start factorises the projected Hessian
+// and solves its first system directly.
+TEST(NewtonWarmStart, FactorisesTheExactHessianFirst) {
   const Scene scene = bundled_scene("hemisphere/hemisphere_0.ply", "hemisphere/hemisphere_1.ply",
                                     "hemisphere/hemisphere_fixed.txt");
   PathEnergy e = make_energy(scene, 2);
   VectorXd minimum = e.linear_interpolation();
   const SolverSummary solved = solve(e, tight_options(e, minimum), minimum);
   ASSERT_EQ(solved.status, Status::kConverged) << solved.message;
-  // Near the minimiser, a thousandth of the way back to the linear interpolation.
-  const VectorXd near = minimum + 1e-3 * (e.linear_interpolation() - minimum);
-  const auto first_reduction = [&](bool warm) {
+  // Near the minimiser, a hundredth of the way back to the linear interpolation.
+  const VectorXd near = minimum + 1e-2 * (e.linear_interpolation() - minimum);
+  const auto run = [&](bool warm, int max_iterations) {
     SolverOptions options = tight_options(e, near);
     options.warm_start = warm;
-    options.max_iterations = 1;
+    options.max_iterations = max_iterations;
     VectorXd x = near;
     const SolverSummary s = solve(e, options, x);
-    EXPECT_EQ(s.history.size(), 2u) << s.message;
-    const double reduction = s.history.back().gradient_norm / s.history.front().gradient_norm;
-    std::printf("warm start %d: |grad E| %.3e -> %.3e\n", warm, s.history.front().gradient_norm,
-                s.history.back().gradient_norm);
-    return reduction;
+    std::printf("warm start %d, at most %d iterations: %s, %d iterations, %ld factorisations, %ld CG\n", warm,
+                max_iterations, to_string(s.status).c_str(), s.iterations, s.factorizations, s.krylov_iterations);
+    return s;
   };
-  // Measured: 1.1e-3 against 4.3e-3 (the same step would give equal reductions).
-  const double warm = first_reduction(true), cold = first_reduction(false);
-  EXPECT_LT(warm, 0.5 * cold);
+  EXPECT_GT(run(true, 1).krylov_iterations, 0) << "the first system by CG on the exact factor";
+  EXPECT_EQ(run(false, 1).krylov_iterations, 0) << "the first system by its own factor";
+  const SolverSummary warm = run(true, 200), cold = run(false, 200);
+  ASSERT_EQ(warm.status, Status::kConverged) << warm.message;
+  EXPECT_LE(warm.factorizations, cold.factorizations);
+  EXPECT_NEAR(warm.path_energy, solved.path_energy, 1e-12 * solved.path_energy);
 }
 
 }  // namespace

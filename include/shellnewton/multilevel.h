@@ -104,12 +104,12 @@ int levels_for_size(const Topology& topology, const std::vector<int>& fixed, dou
 
 /// The number of levels `solve --levels auto` uses: levels_for_size, or one
 /// when the faces turn by less than kAutomaticMinTurnDegrees (`turn_degrees`,
-/// face_turn_degrees) unless `cascade_when_mild`. From the linear
+/// face_turn_degrees) unless `size_rule_when_mild` (cascade_when_mild). From the linear
 /// interpolation of such shells, already close to the geodesic (there is no
 /// rotation for it to shorten), most backends need fewer iterations on the
 /// finest mesh than coarse levels cost (docs/multilevel.md, "--levels auto").
 int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees,
-                     bool cascade_when_mild, double reduction = 0.3);
+                     bool size_rule_when_mild, double reduction = 0.3);
 /// Whether coarse levels pay for the finest level's `backend` even from such
 /// a close start: only for lbfgs with H₀ = γI, which needs hundreds of
 /// iterations from any start and fewer after coarse levels. Not for the

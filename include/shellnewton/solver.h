@@ -121,10 +121,9 @@ struct SolverOptions {
   std::function<void(const IterationRecord&, const Eigen::VectorXd& x)> iterate_observer;
 
   /// newton: the start is a path solved on this mesh (--init, or a cascade
-  /// level after temporal refinement), so E is modelled with the exact
-  /// Hessian from the first iteration, not the projected one (which is
-  /// still the fallback where the exact one is indefinite), and the first
-  /// factorisation serves the iterations after it (docs/backends.md, "newton").
+  /// level after temporal refinement), so the first factorisation is of the
+  /// exact Hessian, which preconditions CG on the first (projected) step's
+  /// system and serves the exact systems after it (docs/backends.md, "newton").
   bool warm_start = false;
 
   // Every backend (src/solvers/second_order_check.h, saddle_escape.h, monitor.h).

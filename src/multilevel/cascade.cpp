@@ -301,7 +301,7 @@ class Cascade {
   const CascadeOptions& options_;
   const Clock::time_point started_ = Clock::now();
   std::vector<int> steps_;
-  bool warm_ = false;  ///< whether the level's next solve starts from a solved path
+  bool warm_ = false;  ///< whether the level's next solve starts from a path solved on its mesh
   bool stopped_ = false;
   Status stop_status_ = Status::kInterrupted;
   std::string stopped_in_;

@@ -277,9 +277,9 @@ double face_turn_degrees(const Topology& topology, const Vertices& start, const 
 }
 
 int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees,
-                     bool cascade_when_mild, double reduction) {
+                     bool size_rule_when_mild, double reduction) {
   const int by_size = levels_for_size(topology, fixed, reduction);
-  return turn_degrees < kAutomaticMinTurnDegrees && !cascade_when_mild ? 1 : by_size;
+  return turn_degrees < kAutomaticMinTurnDegrees && !size_rule_when_mild ? 1 : by_size;
 }
 
 bool cascade_when_mild(Backend backend, int precondition_every) {

@@ -7,7 +7,7 @@
 // folds as exact steps along negative curvature do; the exact Hessian gives
 // the quadratic tail and the exact minimiser.
 //
-// The rule: projected first (exact first from a warm start); exact after a full step of the projected model
+// The rule: projected first; exact after a full step of the projected model
 // (newton: t = 1; newton-cg: CG ended inside the trust region). An exact
 // Hessian that is indefinite beyond what the backend can blame on rigid
 // modes sends the phase back to projected until ‖∇E‖ has fallen below
@@ -25,9 +25,6 @@ class HessianPhase {
  public:
   static constexpr double kRetryRatio = 0.25;
   static constexpr int kStallIterations = 10;
-
-  /// `exact_first`: a start near a minimiser (SolverOptions::warm_start).
-  explicit HessianPhase(bool exact_first = false) : exact_(exact_first) {}
 
   bool exact() const { return exact_; }
   bool falls_back() const { return falls_back_; }

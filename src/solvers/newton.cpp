@@ -105,7 +105,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   // H indefinite near any iterate, only when H + τI also fails at the
   // ladder's next rung (the rotations' scale). Once the projected phase has
   // stalled the exact Hessian is shifted by the ladder for good.
-  HessianPhase phase(options.warm_start);
+  HessianPhase phase;
   const double radius = rms_radius(monitor.path().shells(x).front());
   double shift = 0.0, shift_decrease = 0.25;
   // Assembles the phase's Hessian; returns β, the smallest shift: the
@@ -129,10 +129,20 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
                                 format(gradient_norm),
                             energy, gradient_norm);
 
-    double beta = assemble();
+    // A warm start factorises the exact Hessian first (docs/backends.md,
+    // "Warm starts"): its factor preconditions CG on the projected system
+    // of this step and on the exact systems after it.
+    const bool warm = options.warm_start && iteration == 1 && !factor_ready;
+    if (warm) monitor.hessian(x, hessian, grad);
+    double beta = warm ? resolved_eigenvalue(hessian) : assemble();
     if (!cholesky.analysed()) {  // (after a saddle escape the first run's analysis stands)
       monitor.linear_algebra([&] { cholesky.analyze(hessian); });
       check_factor_fits(cholesky, options.factor_memory_limit);
+    }
+    if (warm) {
+      shift = beta;
+      factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, beta, 1);
+      beta = assemble();
     }
     Eigen::VectorXd direction;
     // Where a shift ladder goes after its first failure: the rotations' scale
