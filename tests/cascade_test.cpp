@@ -238,6 +238,34 @@ TEST(SolveCascade, TwoLevelsDoubleKAndReachTheSingleLevelMinimum) {
   EXPECT_LT(r.per_level[1].iterations, single.iterations) << "the cascade starts the fine solve closer";
 }
 
+// SolverOptions::warm_start marks the solves that start from a path solved
+// on their mesh: after temporal refinement, or the user's path; not the
+// coarsest level's linear interpolation, nor a bare prolongation.
+TEST(SolveCascade, WarmStartsAreThePathsSolvedOnTheirMesh) {
+  const PinnedPlate plate;
+  const auto warm_starts = [&](CascadeOptions o, const CascadeLevels& levels,
+                               const std::vector<Vertices>* initial_path = nullptr) {
+    std::vector<bool> warm;
+    o.level_solver = [&warm](PathEnergy& level, const SolverOptions& options, VectorXd& x) {
+      warm.push_back(options.warm_start);
+      return solve(level, options, x);
+    };
+    EXPECT_TRUE(solve_cascade(levels, kMaterial, o, initial_path).summary.converged());
+    return warm;
+  };
+  const CascadeOptions o = tight_cascade_options(plate.scene, 8);
+  EXPECT_EQ(warm_starts(o, same_mesh_twice(plate.scene)), (std::vector<bool>{false, true})) << "K = 4, refined to 8";
+  CascadeOptions no_refinement = o;
+  no_refinement.coarsest_steps = 8;
+  EXPECT_EQ(warm_starts(no_refinement, same_mesh_twice(plate.scene)), (std::vector<bool>{false, false}))
+      << "a bare prolongation";
+  const std::vector<Vertices> path = converged_path(plate.scene, 4);
+  EXPECT_EQ(warm_starts(o, single_level(plate.scene.topology, plate.scene.start, plate.scene.end, plate.scene.fixed),
+                        &path),
+            (std::vector<bool>{true}))
+      << "the user's K = 4 path, refined to 8";
+}
+
 TEST(SolveCascade, AStopOnTheCoarseLevelStillGivesAFinePath) {
   const PinnedPlate plate;
   CascadeOptions o;

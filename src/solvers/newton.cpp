@@ -118,6 +118,12 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
     monitor.hessian(x, hessian, grad);
     return resolved_eigenvalue(hessian);
   };
+  // One analysis for both Hessians, which share their pattern.
+  const auto analyse_once = [&] {
+    if (cholesky.analysed()) return;  // (after a saddle escape the first run's analysis stands)
+    monitor.linear_algebra([&] { cholesky.analyze(hessian); });
+    check_factor_fits(cholesky, options.factor_memory_limit);
+  };
   for (int iteration = 1;; ++iteration) {
     if (gradient_norm <= monitor.tolerance())
       return monitor.finish(Status::kConverged, "gradient norm " + format(gradient_norm) + " <= tolerance " +
@@ -129,21 +135,17 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
                                 format(gradient_norm),
                             energy, gradient_norm);
 
-    // A warm start factorises the exact Hessian first (docs/backends.md,
-    // "Warm starts"): its factor preconditions CG on the projected system
-    // of this step and on the exact systems after it.
-    const bool warm = options.warm_start && iteration == 1 && !factor_ready;
-    if (warm) monitor.hessian(x, hessian, grad);
-    double beta = warm ? resolved_eigenvalue(hessian) : assemble();
-    if (!cholesky.analysed()) {  // (after a saddle escape the first run's analysis stands)
-      monitor.linear_algebra([&] { cholesky.analyze(hessian); });
-      check_factor_fits(cholesky, options.factor_memory_limit);
+    // A warm start factorises the exact Hessian first, one try
+    // (docs/backends.md, "Warm starts"): its factor preconditions CG on the
+    // projected system of this step and on the exact systems after it.
+    if (options.warm_start && iteration == 1) {
+      monitor.hessian(x, hessian, grad);
+      analyse_once();
+      shift = resolved_eigenvalue(hessian);
+      factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, shift, 1);
     }
-    if (warm) {
-      shift = beta;
-      factor_ready = factorize_shifted(monitor, cholesky, hessian, shift, beta, 1);
-      beta = assemble();
-    }
+    double beta = assemble();
+    analyse_once();
     Eigen::VectorXd direction;
     // Where a shift ladder goes after its first failure: the rotations' scale
     // when they are free and the Hessian exact, else β.

@@ -113,6 +113,7 @@ void minimize_checked(SolveMonitor& monitor, Minimizer minimize, const SolverOpt
       return;
     }
     run.max_iterations = std::max(0, options.max_iterations - summary.iterations);
+    run.warm_start = false;  // past a saddle the exact Hessian is indefinite
   }
 }
 
