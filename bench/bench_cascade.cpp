@@ -11,14 +11,15 @@
 //
 //   bench_cascade [--data DIR] [--out DIR] [--threads N] [--rtol R] [--minutes M]
 //                 [--scenes finger,cactus,sphere] [--backends newton,newton-cg,kinsol,ipopt,dfp,lbfgs]
-//                 [--levels 1,2,3,4,auto] [--coarsest-steps 0] [--tag NAME]
+//                 [--levels 1,2,3,4,auto] [--coarsest-steps 0] [--second-order-method auto] [--tag NAME]
 //
 // Each run stops (status interrupted) after M minutes of wall time. A backend
 // label "a/b" runs backend a on the coarse levels and b on the finest.
 // --coarsest-steps K0 sets K on the coarsest level (0: the cascade's rule,
 // K halved per level down to 2; 8: no temporal refinement). --tag names the
 // output files (bench_cascade_<tag>.json), so that partial reruns do not
-// overwrite each other.
+// overwrite each other. --second-order-method: how the end point is checked
+// (auto, inertia, estimate; docs/stability.md, "The check at scale").
 
 #include <chrono>
 #include <cstdio>
@@ -76,7 +77,8 @@ std::vector<Backend> backends_of(const std::string& label, int levels) {
 }
 
 nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::string& label,
-                   const std::string& levels_label, int threads, double rtol, double minutes, int coarsest_steps) {
+                   const std::string& levels_label, int threads, double rtol, double minutes, int coarsest_steps,
+                   SecondOrderMethod check) {
   const Clock::time_point started = Clock::now();
   DecimationOptions decimation;
   const double turn = face_turn_degrees(problem.topology, problem.start, problem.end);
@@ -93,6 +95,7 @@ nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::s
   options.coarsest_steps = coarsest_steps;
   options.backends = backends_of(label, count);
   options.base.threads = threads;
+  options.base.second_order_method = check;
   const Backend finest = options.backends.back();
   if (gradient_only(finest)) {
     options.base.max_iterations = 100000000;  // the time cap stops them
@@ -136,6 +139,7 @@ nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::s
           {"levels", count},
           {"face_turn_degrees", turn},
           {"coarsest_steps", coarsest_steps},
+          {"second_order_method", to_string(check)},
           {"status", to_string(r.summary.status)},
           {"message", r.summary.message},
           {"finest_iterations", r.per_level.back().iterations},
@@ -239,6 +243,7 @@ int main(int argc, char** argv) {
                                      {"backends", "newton,newton-cg,kinsol,ipopt,dfp,lbfgs"},
                                      {"levels", "1,2,3,4,auto"},
                                      {"coarsest-steps", "0"},
+                                     {"second-order-method", "auto"},
                                      {"tag", ""}});
   const int threads = std::stoi(given["threads"]), coarsest_steps = std::stoi(given["coarsest-steps"]);
   const double rtol = std::stod(given["rtol"]), minutes = std::stod(given["minutes"]);
@@ -268,7 +273,8 @@ int main(int argc, char** argv) {
       for (const std::string& backend : bench::split(given["backends"]))
         for (const std::string& levels : bench::split(given["levels"])) {
           const nlohmann::json r =
-              run(*scene, problem, backend, levels, threads, rtol, minutes, coarsest_steps);
+              run(*scene, problem, backend, levels, threads, rtol, minutes, coarsest_steps,
+                  second_order_method_from_string(given["second-order-method"]));
           runs.push_back(r);
           std::string iterations, seconds, vertices, steps;
           for (const nlohmann::json& l : r["per_level"]) {

@@ -8,11 +8,13 @@
 // algebra, line search), peak memory and peak memory per unknown.
 //
 //   bench_scale [--levels 4,5,6] [--steps 8] [--backends newton-cg,newton] [--gtol 1e-9]
-//               [--threads 2] [--minutes 10] [--second-order-check 1] [--out bench/results] [--name bench_scale]
+//               [--threads 2] [--minutes 10] [--second-order-check auto] [--out bench/results] [--name bench_scale]
 //
-// --second-order-check 0 skips the end point's check (status stationary): it
-// factorises the whole path's Hessian, which at level 5 takes longer than the
-// solve and at level 6 passes CHOLMOD's 32-bit limit (status error).
+// --second-order-check: how the end point is checked (SecondOrderMethod:
+// auto, inertia, estimate), or off (also 0; status stationary). The inertia
+// factorises the whole path's Hessian, which at level 5 takes longer than
+// the solve and from level 6 passes CHOLMOD's 32-bit limit; the estimate
+// factorises only shell blocks (docs/stability.md, "The check at scale").
 //
 // Writes OUT/NAME.json and OUT/NAME.csv (plot_scale.py draws the chart).
 
@@ -42,7 +44,7 @@ struct Case {
 };
 
 // Runs one case in this (child) process and returns its record.
-nlohmann::json run_case(const Case& c, double gtol, int threads, double minutes, bool check) {
+nlohmann::json run_case(const Case& c, double gtol, int threads, double minutes, const std::string& check) {
   const Mesh unit = bench::icosphere(c.level);
   const Topology topology = build_topology(unit.faces, static_cast<int>(unit.vertices.rows()), "icosphere");
   Material material;
@@ -52,7 +54,8 @@ nlohmann::json run_case(const Case& c, double gtol, int threads, double minutes,
   SolverOptions options;
   options.backend = backend_from_string(c.backend);
   options.gradient_tolerance = gtol;
-  options.second_order_check = check;
+  options.second_order_check = check != "off" && check != "0";
+  if (options.second_order_check) options.second_order_method = second_order_method_from_string(check == "1" ? "auto" : check);
   options.threads = threads;
   const auto begin = std::chrono::steady_clock::now();
   options.progress = [&](const IterationRecord&) {
@@ -69,7 +72,7 @@ nlohmann::json run_case(const Case& c, double gtol, int threads, double minutes,
 }
 
 // Forks, runs the case in the child and returns its record with the child's peak memory.
-nlohmann::json run_isolated(const Case& c, double gtol, int threads, double minutes, bool check) {
+nlohmann::json run_isolated(const Case& c, double gtol, int threads, double minutes, const std::string& check) {
   int channel[2];
   if (pipe(channel) != 0) throw InternalError("pipe failed");
   const pid_t child = fork();
@@ -121,29 +124,30 @@ int main(int argc, char** argv) {
                                  {"gtol", "1e-9"},
                                  {"threads", "2"},
                                  {"minutes", "10"},
-                                 {"second-order-check", "1"},
+                                 {"second-order-check", "auto"},
                                  {"out", "bench/results"},
                                  {"name", "bench_scale"}});
   const double gtol = std::stod(o["gtol"]), minutes = std::stod(o["minutes"]);
   const int threads = std::stoi(o["threads"]);
   nlohmann::json results = nlohmann::json::array();
-  std::printf("%-9s %5s %8s %2s %9s %11s %-12s %5s %9s %8s %8s %8s %8s %9s %7s\n", "backend", "level", "vertices", "K",
-              "unknowns", "hess_nnz", "status", "iter", "wall_s", "cpu_s", "asm_s", "linalg_s", "search_s",
-              "peak_MB", "B/unk");
+  std::printf("%-9s %5s %8s %2s %9s %11s %-12s %5s %9s %8s %8s %8s %8s %8s %9s %7s\n", "backend", "level", "vertices",
+              "K", "unknowns", "hess_nnz", "status", "iter", "wall_s", "cpu_s", "asm_s", "linalg_s", "search_s",
+              "check_s", "peak_MB", "B/unk");
   for (const std::string& level : bench::split(o["levels"]))
     for (const std::string& steps : bench::split(o["steps"]))
       for (const std::string& backend : bench::split(o["backends"])) {
         const Case c{std::stoi(level), std::stoi(steps), backend};
-        nlohmann::json r = run_isolated(c, gtol, threads, minutes, o["second-order-check"] != "0");
+        nlohmann::json r = run_isolated(c, gtol, threads, minutes, o["second-order-check"]);
         const auto number = [&r](const char* key) { return r.contains(key) ? r[key].get<double>() : -1.0; };
         const auto timing = [&r](const char* key) {
           return r.contains("timings") && r["timings"].contains(key) ? r["timings"][key].get<double>() : -1.0;
         };
-        std::printf("%-9s %5d %8ld %2d %9.0f %11.0f %-12s %5.0f %9.2f %8.2f %8.2f %8.2f %8.2f %9.0f %7.0f\n",
+        std::printf("%-9s %5d %8ld %2d %9.0f %11.0f %-12s %5.0f %9.2f %8.2f %8.2f %8.2f %8.2f %8.2f %9.0f %7.0f\n",
                     backend.c_str(), c.level, r["vertices"].get<long>(), c.steps, number("unknowns"),
                     number("hessian_nonzeros"), r.value("status", std::string("?")).c_str(), number("iterations"),
-                    number("wall_seconds"), number("cpu_seconds"), timing("assembly"), timing("factorization"), timing("line_search"),
-                    number("peak_rss_bytes") / 1e6, number("peak_rss_bytes_per_unknown"));
+                    number("wall_seconds"), number("cpu_seconds"), timing("assembly"), timing("factorization"),
+                    timing("line_search"), timing("second_order_check"), number("peak_rss_bytes") / 1e6,
+                    number("peak_rss_bytes_per_unknown"));
         std::fflush(stdout);
         results.push_back(r);
       }
@@ -152,7 +156,8 @@ int main(int argc, char** argv) {
   std::ofstream csv(base + ".csv");
   csv << "backend,level,vertices,steps,unknowns,hessian_nonzeros,status,iterations,wall_seconds,cpu_seconds,"
          "assembly_seconds,"
-         "linear_algebra_seconds,line_search_seconds,gradient_norm,peak_rss_bytes,peak_rss_bytes_per_unknown\n";
+         "linear_algebra_seconds,line_search_seconds,second_order_check_seconds,second_order_method,gradient_norm,"
+         "peak_rss_bytes,peak_rss_bytes_per_unknown\n";
   for (const auto& r : results) {
     const auto field = [&r](const char* key) { return r.contains(key) ? r[key].dump() : std::string("-1"); };
     const auto timing = [&r](const char* key) {
@@ -162,7 +167,11 @@ int main(int argc, char** argv) {
         << field("steps") << "," << field("unknowns") << "," << field("hessian_nonzeros") << ","
         << r.value("status", std::string("?")) << "," << field("iterations") << "," << field("wall_seconds") << "," << field("cpu_seconds") << ","
         << timing("assembly") << "," << timing("factorization") << "," << timing("line_search") << ","
-        << field("gradient_norm") << "," << field("peak_rss_bytes") << "," << field("peak_rss_bytes_per_unknown")
+        << timing("second_order_check") << ","
+        << (r.contains("second_order_method") && r["second_order_method"].is_string()
+                ? r["second_order_method"].get<std::string>()
+                : std::string("none"))
+        << "," << field("gradient_norm") << "," << field("peak_rss_bytes") << "," << field("peak_rss_bytes_per_unknown")
         << "\n";
   }
   return 0;

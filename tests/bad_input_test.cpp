@@ -370,6 +370,7 @@ std::vector<BadArguments> bad_arguments(const BadInputTest& t) {
            {"--backend", "simplex", "unknown backend"},
            {"--kinsol-linear-solver", "lu", "unknown kinsol linear solver"},
            {"--kinsol-jacobian", "projected", "unknown kinsol jacobian"},
+           {"--second-order-method", "lanczos", "unknown second-order method"},
            {"--ipopt-option", "tol", "NAME=VALUE"},
            {"--memory", "-1", "memory"},
            {"--precondition-every", "-1", "precondition-every"},

@@ -144,7 +144,7 @@ TEST(SharedShellFactors, BudgetGroupsShellsAndStillPreconditions) {
 // A path whose whole-Hessian factor may not take the memory it needs:
 // newton refuses before factorising, and newton-cg (which factorises only
 // shell blocks) ends stationary, its end point not checked, saying why.
-TEST(FactorMemoryLimit, NewtonRefusesAndTheCheckIsSkipped) {
+TEST(FactorMemoryLimit, NewtonRefusesAndTheCheckEstimatesInstead) {
   const Scene plate = pinned_plate();
   PathEnergy e = make_energy(plate, 3);
   const VectorXd start = e.linear_interpolation();
@@ -158,17 +158,26 @@ TEST(FactorMemoryLimit, NewtonRefusesAndTheCheckIsSkipped) {
     EXPECT_NE(std::string(error.what()).find("GB allowed"), std::string::npos) << error.what();
   }
   o.backend = Backend::kNewtonCG;
+  o.second_order_method = SecondOrderMethod::kInertia;
   x = start;
   const SolverSummary limited = solve(e, o, x);
   EXPECT_EQ(limited.status, Status::kStationary) << limited.message;
   EXPECT_FALSE(limited.second_order_checked);
   EXPECT_NE(limited.message.find("not checked for a minimum: the Cholesky factor"), std::string::npos)
       << limited.message;
-  o.factor_memory_limit = 0.0;  // this machine's memory: checked
+  o.second_order_method = SecondOrderMethod::kAutomatic;
+  x = start;
+  const SolverSummary estimated = solve(e, o, x);
+  EXPECT_EQ(estimated.status, Status::kConverged) << estimated.message;
+  EXPECT_TRUE(estimated.second_order_estimated);
+  EXPECT_NE(estimated.message.find("the inertia's factor does not fit: the Cholesky factor"), std::string::npos)
+      << estimated.message;
+  o.factor_memory_limit = 0.0;  // this machine's memory: the inertia
   x = start;
   const SolverSummary checked = solve(e, o, x);
   EXPECT_EQ(checked.status, Status::kConverged) << checked.message;
   EXPECT_TRUE(checked.second_order_checked);
+  EXPECT_FALSE(checked.second_order_estimated);
 }
 
 }  // namespace

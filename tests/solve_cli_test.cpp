@@ -166,7 +166,7 @@ const char* const report_keys[] = {
     "gradient_norm", "paper_criterion_met", "wall_seconds", "step_energies", "history", "per_level", "message",
     "gradient_tolerance", "initial_gradient_norm", "linear_solves", "factorizations", "timings", "start", "end",
     "scene", "version", "second_order_checked", "negative_eigenvalues", "lowest_eigenvalue", "rigid_modes",
-    "saddle_escapes"};
+    "saddle_escapes", "second_order_method"};
 
 TEST_F(SolveCliTest, ConvergesAndWritesThePathWithItsReport) {
   const int steps = 3;
@@ -189,6 +189,7 @@ TEST_F(SolveCliTest, ConvergesAndWritesThePathWithItsReport) {
   EXPECT_EQ(r["status"], "converged");
   EXPECT_EQ(r["converged"], true);
   EXPECT_EQ(r["second_order_checked"], true);
+  EXPECT_EQ(r["second_order_method"], "inertia");
   EXPECT_EQ(r["negative_eigenvalues"], 0);
   EXPECT_EQ(r["rigid_modes"], 6 * (steps - 1));
   EXPECT_EQ(r["paper_criterion_met"], true);
@@ -436,7 +437,16 @@ TEST_F(SolveCliTest, TimeLimitExitsWithTwoAndWritesThePath) {
   const json u = report(unchecked);
   EXPECT_EQ(u["status"], "stationary");
   EXPECT_EQ(u["second_order_checked"], false);
+  EXPECT_EQ(u["second_order_method"], nullptr);
   EXPECT_EQ(u["negative_eigenvalues"], -1);
+
+  const fs::path estimated = temp("estimated");
+  const Result by_estimate = solve(plate, plate_rolled, 3, estimated, {"--second-order-method", "estimate"});
+  ASSERT_EQ(by_estimate.status, 0) << by_estimate.err;
+  const json e = report(estimated);
+  EXPECT_EQ(e["status"], "converged");
+  EXPECT_EQ(e["second_order_method"], "estimate");
+  EXPECT_NE(e["message"].get<std::string>().find("a minimum by estimate"), std::string::npos);
 }
 
 // Backend-specific options reach their backend, from the command line and
@@ -482,6 +492,7 @@ TEST_F(SolveCliTest, BadInputExitsWithOneLineAndWritesNothing) {
       {with({"--ipopt-option", "=1"}), {"--ipopt-option =1", "NAME=VALUE"}},
       {with({"--kinsol-linear-solver", "lu"}), {"--kinsol-linear-solver lu", "unknown kinsol linear solver"}},
       {with({"--kinsol-jacobian", "newton"}), {"--kinsol-jacobian newton", "unknown kinsol jacobian"}},
+      {with({"--second-order-method", "exact"}), {"--second-order-method exact", "unknown second-order method"}},
       {with({"--memory", "-1"}), {"--memory -1"}},
       {with({"--precondition-every", "-3"}), {"--precondition-every -3", "must be >= 0"}},
       {with({"--wolfe-c1", "0.95"}), {"--wolfe-c1 0.95", "wolfe-c2"}},
@@ -524,6 +535,7 @@ TEST_F(SolveCliTest, BadScenesNameTheFileAndTheKey) {
       {ends + "ipopt-option = [\"tol\"]\n", {"ipopt-option = [\"tol\"]", "NAME=VALUE"}},
       {ends + "kinsol-linear-solver = \"lu\"\n", {"kinsol-linear-solver = \"lu\"", "unknown kinsol"}},
       {ends + "kinsol-jacobian = 1\n", {"kinsol-jacobian"}},
+      {ends + "second-order-method = \"dense\"\n", {"second-order-method = \"dense\"", "unknown second-order"}},
       {ends + "precondition-every = -2\n", {"precondition-every = -2", "must be >= 0"}},
       {ends + "fixed = \"missing_fixed.txt\"\n", {"fixed", "missing_fixed.txt"}},
       {"end = \"" + square_bent + "\"\n", {"start", "missing"}},

@@ -27,6 +27,7 @@
 
 #include "solver_support.h"
 #include "solvers/rigid_modes.h"
+#include "solvers/second_order_check.h"
 
 namespace shellnewton {
 namespace {
@@ -227,6 +228,31 @@ TEST_P(SecondOrderCheck, ReportsTheSaddlesIndexAndLowestEigenvalue) {
   EXPECT_EQ(summary.saddle_escapes, 0);
 }
 
+// The estimate (no factor of the whole path) at the same saddles: a direction
+// of certain negative curvature, whose Rayleigh quotient bounds the lowest
+// eigenvalue from above; the index is not counted.
+TEST_P(SecondOrderCheck, TheEstimateFindsNegativeCurvature) {
+  const SaddleCase& c = GetParam();
+  const Scene s = hexagonal_cap(0.5, c.fixed);
+  PathEnergy e = make_energy(s, 2, Material{1.0, 1.0, c.eta});
+  const VectorXd saddle = stationary_point(e, e.linear_interpolation());
+  const VectorXd eigenvalues = eigenvalues_less_rigid_modes(e, saddle);
+  SolverOptions o;
+  o.gradient_tolerance = 1e-10;
+  o.max_saddle_escapes = 0;
+  o.threads = 1;
+  o.second_order_method = SecondOrderMethod::kEstimate;
+  VectorXd x = saddle;
+  const SolverSummary summary = solve_and_print(c.label + " (estimate)", e, o, x);
+  EXPECT_EQ(summary.status, Status::kSaddle) << summary.message;
+  EXPECT_TRUE(summary.second_order_checked);
+  EXPECT_TRUE(summary.second_order_estimated);
+  EXPECT_EQ(summary.negative_eigenvalues, -1);
+  EXPECT_LT(summary.lowest_eigenvalue, 0.0);
+  EXPECT_GE(summary.lowest_eigenvalue, eigenvalues[0] - 1e-10 * eigenvalues.cwiseAbs().maxCoeff());
+  EXPECT_NE(summary.message.find("negative curvature"), std::string::npos) << summary.message;
+}
+
 INSTANTIATE_TEST_SUITE_P(Shells, SecondOrderCheck,
                          ::testing::Values(SaddleCase{"rim_fixed", rim(), 0}, SaddleCase{"two_fixed", {7, 13}, 1},
                                            SaddleCase{"one_fixed", {0}, 3}, SaddleCase{"none_fixed", {}, 6},
@@ -251,6 +277,71 @@ TEST(SecondOrderCheckOption, SkippedCheckEndsStationary) {
   EXPECT_FALSE(unchecked.second_order_checked);
   EXPECT_EQ(unchecked.negative_eigenvalues, -1);
   EXPECT_NE(unchecked.message.find("not checked"), std::string::npos) << unchecked.message;
+}
+
+// At the minimum the estimate agrees; `auto` estimates where the inertia's
+// factor does not fit, and `inertia` then leaves the end point unchecked.
+TEST(SecondOrderCheckOption, EstimateWhereTheFactorDoesNotFit) {
+  const Scene s = hexagonal_cap(0.5, rim());
+  PathEnergy e = make_energy(s, 4);  // 3 shells: M is not H
+  VectorXd x = e.linear_interpolation();
+  SolverOptions o = tight_options(e, x);
+  ASSERT_EQ(solve(e, o, x).status, Status::kConverged);
+  o.second_order_method = SecondOrderMethod::kEstimate;
+  const SolverSummary estimated = solve_and_print("hexagonal cap (estimate)", e, o, x);
+  EXPECT_EQ(estimated.status, Status::kConverged) << estimated.message;
+  EXPECT_TRUE(estimated.second_order_estimated);
+  EXPECT_EQ(estimated.negative_eigenvalues, 0);
+  EXPECT_NE(estimated.message.find("a minimum by estimate"), std::string::npos) << estimated.message;
+
+  o.factor_memory_limit = 1.0;  // bytes: no factor of the path fits
+  o.second_order_method = SecondOrderMethod::kAutomatic;
+  const SolverSummary automatic = solve(e, o, x);
+  EXPECT_EQ(automatic.status, Status::kConverged) << automatic.message;
+  EXPECT_TRUE(automatic.second_order_estimated);
+  EXPECT_NE(automatic.message.find("does not fit"), std::string::npos) << automatic.message;
+  o.second_order_method = SecondOrderMethod::kInertia;
+  const SolverSummary inertia = solve(e, o, x);
+  EXPECT_EQ(inertia.status, Status::kStationary) << inertia.message;
+  EXPECT_FALSE(inertia.second_order_checked);
+  EXPECT_NE(inertia.message.find("not checked"), std::string::npos) << inertia.message;
+}
+
+// The pencil's lowest eigenvalue against a dense generalised
+// eigen-decomposition, on the range of a projection removing two directions.
+TEST(PencilLanczos, MatchesTheDenseGeneralisedEigenvalue) {
+  const Eigen::Index n = 60;
+  std::srand(7);
+  const MatrixXd random = MatrixXd::Random(n, n);
+  MatrixXd a = (random + random.transpose()) / 2;
+  a.diagonal().array() += 2.0;  // a few negative eigenvalues
+  const MatrixXd r = MatrixXd::Random(n, n);
+  const MatrixXd m = a.cwiseAbs().rowwise().sum().asDiagonal().toDenseMatrix() + 0.1 * (r * r.transpose()) / n;
+  const MatrixXd m_inverse = m.inverse();
+  const Eigen::HouseholderQR<MatrixXd> qr(MatrixXd::Random(n, 2));
+  const MatrixXd removed = MatrixXd(qr.householderQ()).leftCols(2);
+  const MatrixXd kept = MatrixXd(qr.householderQ()).rightCols(n - 2);
+  const auto project = [&](VectorXd& v) { v -= removed * (removed.transpose() * v); };
+  const detail::LinearMap multiply = [&](const VectorXd& in, VectorXd& out) { out = a * in; };
+  const detail::LinearMap precondition = [&](const VectorXd& in, VectorXd& out) {
+    VectorXd projected = in;
+    project(projected);
+    out = m_inverse * projected;
+    project(out);
+  };
+  const MatrixXd pencil_m = (kept.transpose() * m_inverse * kept).inverse();
+  const Eigen::GeneralizedSelfAdjointEigenSolver<MatrixXd> dense(kept.transpose() * a * kept, pencil_m);
+  const double lowest = dense.eigenvalues()[0];
+  ASSERT_LT(lowest, 0.0);
+  const detail::PencilEigenpair pair = detail::lowest_pencil_eigenpair(multiply, precondition, project, n, n, 1e-10);
+  std::printf("dense %.12e, Lanczos %.12e after %d steps (residual %.2e)\n", lowest, pair.value, pair.iterations,
+              pair.residual);
+  EXPECT_TRUE(pair.converged);
+  EXPECT_NEAR(pair.value, lowest, 1e-8 * std::abs(lowest));
+  ASSERT_EQ(pair.vector.size(), n);
+  EXPECT_NEAR(pair.vector.norm(), 1.0, 1e-12);
+  EXPECT_LT((removed.transpose() * pair.vector).norm(), 1e-10);
+  EXPECT_LT(pair.vector.dot(a * pair.vector), 0.0);
 }
 
 // ---------------------------------------------------------------------------

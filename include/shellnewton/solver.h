@@ -36,6 +36,18 @@ std::string to_string(KinsolJacobian jacobian);
 /// The inverse of to_string; throws InputError for an unknown name.
 KinsolJacobian kinsol_jacobian_from_string(const std::string& name);
 
+/// How the end point's second-order check decides that H is positive definite
+/// (src/solvers/second_order_check.h, docs/stability.md, "The check at scale").
+enum class SecondOrderMethod {
+  kAutomatic,  ///< the inertia where its factor fits (memory, 32-bit indices), else the estimate
+  kInertia,    ///< a Cholesky factorisation of the whole path's H + δI: exact, the factor of a direct solver
+  kEstimate,   ///< Lanczos preconditioned by the shell blocks' factors: no factor of the whole path, an estimate
+};
+/// "auto", "inertia", "estimate".
+std::string to_string(SecondOrderMethod method);
+/// The inverse of to_string; throws InputError for an unknown name.
+SecondOrderMethod second_order_method_from_string(const std::string& name);
+
 /// "newton", "newton-cg", "kinsol", "ipopt", "dfp", "lbfgs".
 std::string to_string(Backend backend);
 /// The inverse of to_string; throws InputError for an unknown name.
@@ -128,9 +140,11 @@ struct SolverOptions {
 
   // Every backend (src/solvers/second_order_check.h, saddle_escape.h, monitor.h).
   /// At a stationary end point (‖∇E‖ <= tolerance) verify from the exact
-  /// Hessian's inertia that it is a minimum (else kSaddle); false skips it
-  /// (huge problems) and such an end point is kStationary.
+  /// Hessian that it is a minimum (else kSaddle); false skips it (huge
+  /// problems) and such an end point is kStationary.
   bool second_order_check = true;
+  /// By its inertia or by an estimate of its lowest eigenvalue.
+  SecondOrderMethod second_order_method = SecondOrderMethod::kAutomatic;
   /// Bytes that a Cholesky factor of the whole path's Hessian may take
   /// (newton's, and the second-order check's); 0: this machine's physical
   /// memory. newton refuses a larger factor with an InputError before
@@ -180,7 +194,8 @@ struct SolverSummary {
   Timings timings;
   std::vector<IterationRecord> history;
   // The second-order check of the end point (second_order_check.h).
-  bool second_order_checked = false;  ///< the end point's inertia was checked
+  bool second_order_checked = false;  ///< the end point was checked
+  bool second_order_estimated = false;  ///< by the estimate (SecondOrderMethod::kEstimate), not by its inertia
   int negative_eigenvalues = -1;      ///< its index over the free unknowns less the rigid modes (0: a minimum; -1: unknown)
   double lowest_eigenvalue = std::numeric_limits<double>::quiet_NaN();  ///< at a saddle: the most negative eigenvalue (Lanczos)
   int rigid_modes = 0;                ///< rigid modes the fixed vertices leave, over all interior shells

@@ -171,6 +171,10 @@ std::vector<Setting> solve_settings(SolveSettings& s) {
        "limit); exit status 2"},
       {"no-second-order-check", &s.no_second_order_check,
        "skip the check that the end point is a minimum (huge problems): the status is then stationary, not converged"},
+      {"second-order-method", &s.second_order_method,
+       "how the end point is checked: inertia (a Cholesky factor of the whole path's Hessian, exact), estimate "
+       "(Lanczos preconditioned by the shell blocks: no factor of the whole path) or auto (inertia where its factor "
+       "fits)"},
   };
 }
 

@@ -46,6 +46,7 @@ struct SolveSettings {
   double wolfe_c1 = SolverOptions{}.wolfe_c1, wolfe_c2 = SolverOptions{}.wolfe_c2;
   double max_time = SolverOptions{}.max_time;
   bool no_second_order_check = false;
+  std::string second_order_method = "auto";
 
   std::set<std::string> from_scene;  ///< the keys whose value the scene set
 };

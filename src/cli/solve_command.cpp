@@ -198,6 +198,11 @@ SolverOptions checked_options(SolveSettings& settings) {
           "must be a finite number of seconds >= 0 (0: no limit)");
   options.max_time = settings.max_time;
   options.second_order_check = !settings.no_second_order_check;
+  try {
+    options.second_order_method = second_order_method_from_string(settings.second_order_method);
+  } catch (const InputError& e) {
+    require(false, "second-order-method", e.what());
+  }
   if (const std::string why = options.validate(); !why.empty()) throw InputError(why);
   return options;
 }

@@ -177,6 +177,8 @@ Json report_json(const PathEnergy& energy, const SolverSummary& summary, const s
   report["paper_gradient_tolerance"] = paper_gradient_tolerance(energy);
   report["paper_criterion_met"] = summary.paper_criterion_met;
   report["second_order_checked"] = summary.second_order_checked;
+  report["second_order_method"] =
+      summary.second_order_checked ? Json(summary.second_order_estimated ? "estimate" : "inertia") : Json();
   report["negative_eigenvalues"] = summary.negative_eigenvalues;
   report["lowest_eigenvalue"] = std::isnan(summary.lowest_eigenvalue) ? Json() : Json(summary.lowest_eigenvalue);
   report["rigid_modes"] = summary.rigid_modes;

@@ -11,6 +11,7 @@
 #include <shellnewton/errors.h>
 
 #include "linalg/sparse_cholesky.h"
+#include "solvers/shell_preconditioner.h"
 
 namespace shellnewton::detail {
 
@@ -79,6 +80,20 @@ SparseCholesky& SolveMonitor::path_cholesky() {
 }
 
 void SolveMonitor::release_path_cholesky() { path_cholesky_.reset(); }
+
+void SolveMonitor::leave_for_the_check(Eigen::SparseMatrix<double>& hessian,
+                                       std::unique_ptr<ShellPreconditioner> preconditioner) {
+  hessian_for_the_check_.swap(hessian);
+  preconditioner_for_the_check_ = std::move(preconditioner);
+}
+
+void SolveMonitor::take_left_for_the_check(Eigen::SparseMatrix<double>& hessian,
+                                           std::unique_ptr<ShellPreconditioner>& preconditioner) {
+  hessian.resize(0, 0);
+  hessian.data().squeeze();
+  hessian.swap(hessian_for_the_check_);
+  preconditioner = std::move(preconditioner_for_the_check_);
+}
 
 double SolveMonitor::energy(const Eigen::VectorXd& x) {
   const auto start = Clock::now();

@@ -12,6 +12,7 @@
 namespace shellnewton::detail {
 
 class SparseCholesky;
+class ShellPreconditioner;
 
 class SolveMonitor {
  public:
@@ -59,6 +60,15 @@ class SolveMonitor {
   /// finger the analysis is a quarter of the check's time).
   SparseCholesky& path_cholesky();
   void release_path_cholesky();
+  /// What newton-cg leaves the end-point check (second_order_check.h): its
+  /// Hessian's storage, to be assembled anew in place, and its
+  /// preconditioner at the last iterate, for the estimate (any positive
+  /// definite M serves there; this one saves the shell blocks'
+  /// factorisations). Both hand over by swapping (Eigen's sparse matrices
+  /// copy on moving); take_ leaves `hessian` empty and `preconditioner` null
+  /// where nothing was left.
+  void leave_for_the_check(Eigen::SparseMatrix<double>& hessian, std::unique_ptr<ShellPreconditioner> preconditioner);
+  void take_left_for_the_check(Eigen::SparseMatrix<double>& hessian, std::unique_ptr<ShellPreconditioner>& preconditioner);
 
   /// Records an iteration (0: the start) and calls the progress callback.
   /// Returns false when the callback asks to stop, and when the time limit
@@ -87,6 +97,8 @@ class SolveMonitor {
   }
   PathEnergy& energy_;
   std::unique_ptr<SparseCholesky> path_cholesky_;
+  Eigen::SparseMatrix<double> hessian_for_the_check_;
+  std::unique_ptr<ShellPreconditioner> preconditioner_for_the_check_;
   const SolverOptions& options_;
   SolverSummary& summary_;
   Clock::time_point start_ = Clock::now();

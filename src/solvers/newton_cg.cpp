@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <shellnewton/errors.h>
 #include <string>
@@ -66,7 +67,19 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
 
   Eigen::SparseMatrix<double> hessian;
   std::optional<SymmetricProduct> product;
-  std::optional<ShellPreconditioner> preconditioner;
+  std::unique_ptr<ShellPreconditioner> preconditioner;
+  bool preconditioner_valid = false;  // its last update succeeded
+  // However the solve ends, the end point's check may use them (monitor.h).
+  struct LeaveForTheCheck {
+    SolveMonitor& monitor;
+    Eigen::SparseMatrix<double>& hessian;
+    std::unique_ptr<ShellPreconditioner>& preconditioner;
+    const bool& valid;
+    ~LeaveForTheCheck() {
+      if (!valid) preconditioner.reset();
+      monitor.leave_for_the_check(hessian, std::move(preconditioner));
+    }
+  } leave_for_the_check{monitor, hessian, preconditioner, preconditioner_valid};
   const LinearMap multiply = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) { product->apply(in, out, threads); };
   const LinearMap precondition = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
     preconditioner->apply(in, out, threads);
@@ -88,11 +101,12 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
       monitor.projected_hessian(x, hessian, grad);
     if (!product) {
       product.emplace(hessian);
-      preconditioner.emplace(preconditioner_kind, hessian, path);  // the pattern from the Hessian: no copy
+      preconditioner = std::make_unique<ShellPreconditioner>(preconditioner_kind, hessian, path);  // no copy
     }
     return monitor.linear_algebra([&] {
       product->set_values(hessian);
-      return preconditioner->update(hessian, x, threads, monitor.summary().factorizations);
+      preconditioner_valid = preconditioner->update(hessian, x, threads, monitor.summary().factorizations);
+      return preconditioner_valid;
     });
   };
   const auto truncated_cg = [&] {

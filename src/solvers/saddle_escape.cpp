@@ -80,6 +80,7 @@ void minimize_checked(SolveMonitor& monitor, Minimizer minimize, const SolverOpt
       return;
     }
     summary.second_order_checked = true;
+    summary.second_order_estimated = check.estimated;
     summary.negative_eigenvalues = check.negative_eigenvalues;
     summary.rigid_modes = check.rigid_modes;
     summary.lowest_eigenvalue = check.minimum ? summary.lowest_eigenvalue : check.lowest_eigenvalue;

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <memory>
 #include <random>
 #include <shellnewton/errors.h>
 #include <vector>
@@ -13,12 +14,17 @@
 #include "linalg/sparse_cholesky.h"
 #include "linalg/sparse_ldlt.h"
 #include "solvers/rigid_modes.h"
+#include "solvers/shell_preconditioner.h"
 
 namespace shellnewton::detail {
 namespace {
 
 constexpr int kLanczosIterations = 200;     // at most (memory: this many vectors of the unknowns)
 constexpr double kLanczosTolerance = 1e-8;  // relative residual of the lowest Ritz pair
+// The estimate: at most this many steps (each a product and a preconditioner
+// solve), until the lowest Ritz value's residual is below this fraction of it.
+constexpr int kEstimateIterations = 300;
+constexpr double kEstimateTolerance = 1e-2;
 
 // The gauge: the coordinates kept, numbered anew (-1: dropped), and how many were dropped.
 struct Gauge {
@@ -72,7 +78,8 @@ std::vector<Eigen::MatrixXd> orthonormal(const std::vector<Eigen::MatrixXd>& bas
       continue;
     }
     const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(basis);
-    result.push_back(Eigen::MatrixXd(qr.householderQ()).leftCols(qr.rank()));
+    // The thin Q: the full one would be a dense square of the shell's unknowns.
+    result.push_back(qr.householderQ() * Eigen::MatrixXd::Identity(basis.rows(), qr.rank()));
   }
   return result;
 }
@@ -121,15 +128,167 @@ Eigenpair lowest_eigenpair(const std::function<void(const Eigen::VectorXd&, Eige
   return pair;
 }
 
-SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd& x) {
-  struct Timed {  // however the check ends
-    SolveMonitor& monitor;
-    std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
-    ~Timed() {
-      monitor.summary().timings.second_order_check +=
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+PencilEigenpair lowest_pencil_eigenpair(const LinearMap& multiply, const LinearMap& precondition,
+                                        const std::function<void(Eigen::VectorXd&)>& project, Eigen::Index size,
+                                        int max_iterations, double tolerance) {
+  // One pass of the recurrence. With `ritz` (the pencil's T's eigenvector
+  // from a first pass) it only sums the Ritz vector Σ ritz_j q_j: no basis
+  // is kept, so the vector costs a second pass, made only at a saddle.
+  std::vector<double> alpha, beta;
+  PencilEigenpair pair;
+  const auto run = [&](const Eigen::VectorXd* ritz) {
+    std::mt19937 generator(12345);
+    std::normal_distribution<double> normal;
+    Eigen::VectorXd r(size), z, w, q, p, p_previous = Eigen::VectorXd::Zero(size);
+    for (Eigen::Index i = 0; i < size; ++i) r[i] = normal(generator);
+    project(r);
+    precondition(r, z);
+    double norm = std::sqrt(std::max(r.dot(z), 0.0));
+    if (!(norm > 0)) return;
+    q = z / norm;  // q_j: M-orthonormal; p_j = M q_j
+    p = r / norm;
+    if (ritz) pair.vector = Eigen::VectorXd::Zero(size);
+    const int steps = ritz ? static_cast<int>(ritz->size()) : static_cast<int>(std::min<Eigen::Index>(max_iterations, size));
+    for (int j = 0; j < steps; ++j) {
+      if (ritz) {
+        pair.vector += (*ritz)[j] * q;
+        if (j + 1 == steps) return;
+      }
+      multiply(q, w);
+      if (j > 0) w -= beta[static_cast<std::size_t>(j - 1)] * p_previous;
+      const double a = q.dot(w);
+      w -= a * p;
+      project(w);
+      precondition(w, z);
+      norm = std::sqrt(std::max(w.dot(z), 0.0));
+      if (ritz) {
+        p_previous = p;
+        p = w / norm;
+        q = z / norm;
+        continue;
+      }
+      alpha.push_back(a);
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> tridiagonal;
+      tridiagonal.computeFromTridiagonal(Eigen::Map<Eigen::VectorXd>(alpha.data(), j + 1),
+                                         Eigen::Map<Eigen::VectorXd>(beta.data(), j), Eigen::ComputeEigenvectors);
+      pair.iterations = j + 1;
+      pair.value = tridiagonal.eigenvalues()[0];
+      pair.coefficients = tridiagonal.eigenvectors().col(0);
+      pair.residual = norm * std::abs(pair.coefficients[j]);
+      const double scale = tridiagonal.eigenvalues().cwiseAbs().maxCoeff();
+      pair.converged = pair.residual <= tolerance * std::abs(pair.value) || norm <= 1e-14 * scale;
+      if (pair.converged || !(norm > 0)) return;
+      beta.push_back(norm);
+      p_previous = p;
+      p = w / norm;
+      q = z / norm;
     }
-  } timed{monitor};
+  };
+  run(nullptr);
+  if (pair.value < 0) {
+    const Eigen::VectorXd ritz = pair.coefficients;
+    run(&ritz);
+    if (pair.vector.norm() > 0) pair.vector /= pair.vector.norm();
+  }
+  return pair;
+}
+
+namespace {
+
+struct Timed {  // the check's time, however it ends
+  SolveMonitor& monitor;
+  std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
+  ~Timed() {
+    monitor.summary().timings.second_order_check +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  }
+};
+
+// P: removes each shell's rigid modes (orthonormal bases per shell, shell-major unknowns).
+std::function<void(Eigen::VectorXd&)> projection(const std::vector<Eigen::MatrixXd>& modes, Eigen::Index unknowns) {
+  const Eigen::Index block = unknowns / std::max<Eigen::Index>(1, static_cast<Eigen::Index>(modes.size()));
+  return [&modes, block](Eigen::VectorXd& v) {
+    for (std::size_t s = 0; s < modes.size(); ++s) {
+      auto segment = v.segment(static_cast<Eigen::Index>(s) * block, block);
+      if (modes[s].cols() > 0) segment -= modes[s] * (modes[s].transpose() * segment);
+    }
+  };
+}
+
+// The estimate: the lowest eigenvalue of the pencil (P (H + δI) P, M) on the
+// range of P, M newton-cg's preconditioner (the shell blocks' factors coupled
+// in time). By Sylvester's law its eigenvalues have the signs of P (H + δI) P's
+// there; they cluster about 1, so Lanczos finds the lowest in tens of steps,
+// each a product and a preconditioner solve, in a few vectors of memory.
+// A Ritz value bounds the lowest eigenvalue from above: a negative one is a
+// certain direction of negative curvature, a positive one an estimate.
+void estimate(SolveMonitor& monitor, const Eigen::VectorXd& x, const Eigen::SparseMatrix<double>& hessian,
+              const std::vector<Eigen::MatrixXd>& bases, std::unique_ptr<ShellPreconditioner> preconditioner,
+              SecondOrderCheck& check) {
+  PathEnergy& path = monitor.path();
+  const int threads = path.threads();
+  const std::string matrix = "H + " + format(check.shift) + " I over the free unknowns less " +
+                             std::to_string(check.rigid_modes) + " rigid modes";
+  // newton-cg's, from its last iterate, or one made here at x. Either projects
+  // with the modes of the point it was made at: P on both sides keeps M⁻¹
+  // symmetric on the range of P at x.
+  if (!preconditioner) {
+    preconditioner = std::make_unique<ShellPreconditioner>(PreconditionerKind::kTimeCoupled, hessian, path);
+    long factorizations = 0;  // not the backend's: the check's time has them
+    if (!preconditioner->update(hessian, x, threads, factorizations)) {
+      check.checked = false;
+      check.description = "not checked for a minimum: a shell block of " + matrix + " could not be factorised";
+      return;
+    }
+  }
+  SymmetricProduct product(hessian);
+  product.set_values(hessian);
+  const std::vector<Eigen::MatrixXd> modes = orthonormal(bases);
+  const auto project = projection(modes, x.size());
+  const double shift = check.shift;
+  const LinearMap multiply = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
+    product.apply(in, out, threads);
+    out += shift * in;
+  };
+  Eigen::VectorXd projected;
+  const LinearMap precondition = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
+    projected = in;
+    project(projected);
+    preconditioner->apply(projected, out, threads);
+    project(out);
+  };
+  const PencilEigenpair lowest =
+      lowest_pencil_eigenpair(multiply, precondition, project, x.size(), kEstimateIterations, kEstimateTolerance);
+  check.estimated = true;
+  const std::string how = " (Lanczos preconditioned by the shell blocks, " + std::to_string(lowest.iterations) +
+                          (lowest.iterations == 1 ? " iteration" : " iterations") + ", residual " +
+                          format(lowest.residual) + ")";
+  if (lowest.value < 0) {
+    check.minimum = false;
+    check.negative_eigenvalues = -1;
+    check.direction = lowest.vector;
+    Eigen::VectorXd image;
+    multiply(check.direction, image);
+    check.lowest_eigenvalue = check.direction.dot(image) - shift;  // the Rayleigh quotient of H: an upper bound
+    check.description = "not a minimum: " + matrix + " has negative curvature, M^-1 (H + dI) has the eigenvalue " +
+                        format(lowest.value) + how + "; H's Rayleigh quotient there " +
+                        format(check.lowest_eigenvalue);
+  } else if (lowest.converged && lowest.value - lowest.residual > 0) {
+    check.minimum = true;
+    check.negative_eigenvalues = 0;
+    check.description = "a minimum by estimate: the lowest eigenvalue of M^-1 (" + matrix + "), M the shell blocks' "
+                        "factors, is " + format(lowest.value) + how;
+  } else {
+    check.checked = false;
+    check.description = "not checked for a minimum: the lowest eigenvalue of M^-1 (" + matrix + ") is not resolved, " +
+                        format(lowest.value) + how;
+  }
+}
+
+}  // namespace
+
+SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd& x) {
+  const Timed timed{monitor};
   SecondOrderCheck check;
   if (x.size() == 0) {
     check.minimum = true;
@@ -139,14 +298,21 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
   }
   PathEnergy& path = monitor.path();
   const std::vector<Eigen::MatrixXd> bases = rigid_mode_bases(path, x);
-  Eigen::SparseMatrix<double> hessian;
+  Eigen::SparseMatrix<double> hessian;  // newton-cg's storage, if it left it: assembled anew at x
+  std::unique_ptr<ShellPreconditioner> preconditioner;
+  monitor.take_left_for_the_check(hessian, preconditioner);
   Eigen::VectorXd grad;
   path.hessian(x, hessian, &grad);  // not in the backend's counts: timings.second_order_check has it
   const Gauge gauge = rigid_mode_gauge(bases, x.size());
   check.rigid_modes = gauge.dropped;
+  check.shift = resolved_eigenvalue(hessian);
+  const SecondOrderMethod method = monitor.options().second_order_method;
+  if (method == SecondOrderMethod::kEstimate) {
+    estimate(monitor, x, hessian, bases, std::move(preconditioner), check);
+    return check;
+  }
   // Without rigid modes the matrix is the path Hessian itself, whose analysis
   // a backend may have left in the monitor's path factor.
-  check.shift = resolved_eigenvalue(hessian);
   Eigen::SparseMatrix<double> restricted_hessian;
   if (gauge.dropped > 0) restricted_hessian = restricted(hessian, gauge);
   const Eigen::SparseMatrix<double>& gauged = gauge.dropped > 0 ? restricted_hessian : hessian;
@@ -168,43 +334,46 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
       does_not_fit = too_large.what();
     }
     if (!does_not_fit.empty()) {
-      check.checked = false;
-      check.description = "not checked for a minimum: " + does_not_fit;
+      if (method == SecondOrderMethod::kInertia) {
+        check.checked = false;
+        check.description = "not checked for a minimum: " + does_not_fit;
+        return check;
+      }
+      restricted_hessian.resize(0, 0);
+      monitor.release_path_cholesky();
+      estimate(monitor, x, hessian, bases, std::move(preconditioner), check);
+      check.description += "; the inertia's factor does not fit: " + does_not_fit;
       return check;
     }
+    preconditioner.reset();  // the factor needs the memory
     check.minimum = cholesky.factorize(gauged, check.shift);
   }
   if (check.minimum) {
     check.negative_eigenvalues = 0;
     check.description = "a verified minimum: " + matrix + " is positive definite";
+    return check;
+  }
+  std::string index = "its inertia is unknown (a zero pivot in its LDL^T)";
+  SparseLdlt ldlt;
+  ldlt.analyze(gauged);
+  if (ldlt.factorize(gauged, check.shift)) {
+    check.negative_eigenvalues = ldlt.negative_pivots();
+    index = "index " + std::to_string(check.negative_eigenvalues) + " (negative pivots of its LDL^T)";
+  }
+  // Lanczos on P H P over all free unknowns (P removes each shell's modes).
+  const std::vector<Eigen::MatrixXd> modes = orthonormal(bases);
+  const auto multiply = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
+    out.noalias() = hessian.selfadjointView<Eigen::Upper>() * in;
+  };
+  const Eigenpair lowest =
+      lowest_eigenpair(multiply, projection(modes, x.size()), x.size(), kLanczosIterations, kLanczosTolerance);
+  check.lowest_eigenvalue = lowest.value;
+  check.lanczos_residual = lowest.residual;
+  check.direction = lowest.vector;
+  if (check.negative_eigenvalues == 0) {  // Cholesky's failure was round-off at the edge of definiteness
+    check.minimum = true;
+    check.description = "a verified minimum: " + matrix + " has no negative pivot in its LDL^T";
   } else {
-    std::string index = "its inertia is unknown (a zero pivot in its LDL^T)";
-    SparseLdlt ldlt;
-    ldlt.analyze(gauged);
-    if (ldlt.factorize(gauged, check.shift)) {
-      check.negative_eigenvalues = ldlt.negative_pivots();
-      index = "index " + std::to_string(check.negative_eigenvalues) + " (negative pivots of its LDL^T)";
-    }
-    // Lanczos on P H P over all free unknowns (P removes each shell's modes).
-    const std::vector<Eigen::MatrixXd> modes = orthonormal(bases);
-    const Eigen::Index block = x.size() / std::max<Eigen::Index>(1, static_cast<Eigen::Index>(bases.size()));
-    const auto project = [&](Eigen::VectorXd& v) {
-      for (std::size_t s = 0; s < modes.size(); ++s) {
-        auto segment = v.segment(static_cast<Eigen::Index>(s) * block, block);
-        if (modes[s].cols() > 0) segment -= modes[s] * (modes[s].transpose() * segment);
-      }
-    };
-    const auto multiply = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
-      out.noalias() = hessian.selfadjointView<Eigen::Upper>() * in;
-    };
-    const Eigenpair lowest = lowest_eigenpair(multiply, project, x.size(), kLanczosIterations, kLanczosTolerance);
-    check.lowest_eigenvalue = lowest.value;
-    check.lanczos_residual = lowest.residual;
-    check.direction = lowest.vector;
-    if (check.negative_eigenvalues == 0) {  // Cholesky's failure was round-off at the edge of definiteness
-      check.minimum = true;
-      check.description = "a verified minimum: " + matrix + " has no negative pivot in its LDL^T";
-    } else
     check.description = "not a minimum: " + matrix + " is not positive definite; " + index +
                         "; most negative eigenvalue " + format(lowest.value) + " (Lanczos, " +
                         std::to_string(lowest.iterations) + " iterations, residual " + format(lowest.residual) + ")";

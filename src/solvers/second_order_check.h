@@ -25,11 +25,19 @@
 // Lanczos has converged, as it has on small problems; its residual is
 // reported). Any Ritz vector with a negative value is a direction of
 // negative curvature, which is what leaving the saddle needs.
+//
+// Where the whole path's factor does not fit (SecondOrderMethod::kAutomatic),
+// or when asked (kEstimate), the check estimates instead: Lanczos on the
+// pencil (P (H + δI) P, M), M newton-cg's preconditioner, whose eigenvalues
+// have the signs of H's on the complement of the modes; it factorises only
+// shell blocks (docs/stability.md, "The check at scale").
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 
 #include "solvers/monitor.h"
+#include "solvers/steihaug_cg.h"
 
 namespace shellnewton::detail {
 
@@ -38,6 +46,7 @@ struct SecondOrderCheck {
   /// Hessian would not fit (description says why); nothing else is set.
   bool checked = true;
   bool minimum = false;
+  bool estimated = false;  ///< by the estimate, not the inertia
   int negative_eigenvalues = -1;  ///< the index (negative pivots of the gauged H + δI); -1: unknown
   double lowest_eigenvalue = 0.0;  ///< at a saddle: Lanczos' lowest Ritz value of P H P
   double lanczos_residual = 0.0;   ///< ‖H v − λ v‖ of that Ritz pair (v unit)
@@ -67,5 +76,24 @@ struct Eigenpair {
 Eigenpair lowest_eigenpair(const std::function<void(const Eigen::VectorXd&, Eigen::VectorXd&)>& multiply,
                            const std::function<void(Eigen::VectorXd&)>& project, Eigen::Index size,
                            int max_iterations, double tolerance);
+
+/// The lowest eigenvalue of the pencil (A, M), A = `multiply` and M⁻¹ =
+/// `precondition` symmetric on the range of the orthogonal projection
+/// `project` (M positive definite there), by preconditioned Lanczos without
+/// reorthogonalisation from a fixed pseudo-random start: at most
+/// `max_iterations` steps, fewer once the lowest Ritz value's residual (in
+/// the M⁻¹ norm) is below `tolerance` times its magnitude (`converged`).
+/// A negative value comes with its Ritz vector (unit), from a second pass.
+struct PencilEigenpair {
+  double value = 0.0;
+  double residual = 0.0;
+  int iterations = 0;
+  bool converged = false;
+  Eigen::VectorXd coefficients;  ///< the Ritz vector in the Lanczos basis
+  Eigen::VectorXd vector;
+};
+PencilEigenpair lowest_pencil_eigenpair(const LinearMap& multiply, const LinearMap& precondition,
+                                        const std::function<void(Eigen::VectorXd&)>& project, Eigen::Index size,
+                                        int max_iterations, double tolerance);
 
 }  // namespace shellnewton::detail

@@ -67,6 +67,21 @@ KinsolJacobian kinsol_jacobian_from_string(const std::string& name) {
   throw InputError("unknown kinsol jacobian '" + name + "' (known: phased, exact)");
 }
 
+std::string to_string(SecondOrderMethod method) {
+  switch (method) {
+    case SecondOrderMethod::kAutomatic: return "auto";
+    case SecondOrderMethod::kInertia: return "inertia";
+    case SecondOrderMethod::kEstimate: return "estimate";
+  }
+  return "?";
+}
+
+SecondOrderMethod second_order_method_from_string(const std::string& name) {
+  for (auto method : {SecondOrderMethod::kAutomatic, SecondOrderMethod::kInertia, SecondOrderMethod::kEstimate})
+    if (name == to_string(method)) return method;
+  throw InputError("unknown second-order method '" + name + "' (known: auto, inertia, estimate)");
+}
+
 std::string to_string(Status status) {
   switch (status) {
     case Status::kConverged: return "converged";
