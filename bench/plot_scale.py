@@ -3,8 +3,8 @@
 one series per file and backend (the file's name in the legend: e.g. the
 runs with and without the end point's check).
 
-    /usr/bin/python3 bench/plot_scale.py bench/results/bench_scale.json bench/results/bench_scale_no_check.json \
-        -o bench/results/bench_scale.png
+    /usr/bin/python3 bench/plot_scale.py bench/results/bench_scale.json bench/results/bench_scale_estimate.json \
+        bench/results/bench_scale_no_check.json -o bench/results/bench_scale.png
 """
 import argparse
 import json
@@ -22,8 +22,8 @@ def plot_series(memory, time, name, backend, marker, runs):
     if not mine:
         return
     n = [r["unknowns"] for r in mine]
-    checked = any(r.get("timings", {}).get("second_order_check", 0) > 0 for r in mine)
-    label = f"{backend}, {'with the end check' if checked else 'check off'} ({name})"
+    methods = sorted({r.get("second_order_method") or "?" for r in mine if r.get("second_order_checked")})
+    label = f"{backend}, {'check by ' + '/'.join(methods) if methods else 'no check'} ({name})"
     memory.loglog(n, [r["peak_rss_bytes"] / 1e9 for r in mine], marker=marker, label=label)
     time.loglog(n, [r["wall_seconds"] for r in mine], marker=marker, label=label + " wall")
     for r in mine:

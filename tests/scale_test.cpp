@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <shellnewton/errors.h>
+#include <memory>
 #include <shellnewton/path_energy.h>
 #include <string>
 #include <vector>
@@ -14,6 +15,8 @@
 #include "energy/hessian_pattern.h"
 #include "linalg/sparse_cholesky.h"
 #include "solver_support.h"
+#include "solvers/monitor.h"
+#include "solvers/second_order_check.h"
 #include "solvers/shell_preconditioner.h"
 #include "solvers/steihaug_cg.h"
 
@@ -139,6 +142,33 @@ TEST(SharedShellFactors, BudgetGroupsShellsAndStillPreconditions) {
   std::printf("CG iterations with %d, 2 and 1 shell factors: %d, %d, %d\n", shells, iterations[0], iterations[1],
               iterations[2]);
   EXPECT_LT(iterations[0], iterations[2]);
+}
+
+// auto does not try the inertia where newton-cg's shell blocks had to share
+// factors (the whole path's factor is several times theirs): it estimates
+// with the preconditioner newton-cg left. With a factor per shell it tries.
+TEST(SharedShellFactors, AutoEstimatesWhereTheShellFactorsShare) {
+  PathEnergy e = make_energy(bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply"), 4);
+  VectorXd x = e.linear_interpolation();
+  ASSERT_EQ(solve(e, tight_options(e, x, Backend::kNewtonCG), x).status, Status::kConverged);
+  const Eigen::SparseMatrix<double> upper = path_hessian(e, x);
+  for (const auto& [budget, estimated] :
+       std::vector<std::pair<double, bool>>{{1.0, true}, {detail::ShellPreconditioner::kDefaultFactorBudget, false}}) {
+    SCOPED_TRACE(budget);
+    SolverOptions o;
+    SolverSummary summary;
+    detail::SolveMonitor monitor(e, o, summary);
+    auto left = std::make_unique<detail::ShellPreconditioner>(PreconditionerKind::kTimeCoupled, upper, e, budget);
+    long factorizations = 0;
+    ASSERT_TRUE(left->update(upper, x, 2, factorizations));
+    Eigen::SparseMatrix<double> storage;
+    monitor.leave_for_the_check(storage, std::move(left));
+    const detail::SecondOrderCheck check = detail::check_second_order(monitor, x);
+    EXPECT_TRUE(check.checked) << check.description;
+    EXPECT_TRUE(check.minimum) << check.description;
+    EXPECT_EQ(check.estimated, estimated) << check.description;
+    EXPECT_EQ(check.description.find("shared 1 factor") != std::string::npos, estimated) << check.description;
+  }
 }
 
 // A path whose whole-Hessian factor may not take the memory it needs:

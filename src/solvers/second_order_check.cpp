@@ -311,6 +311,19 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
     estimate(monitor, x, hessian, bases, std::move(preconditioner), check);
     return check;
   }
+  // Where newton-cg's shell blocks had to share factors (theirs passed its
+  // budget), the path's factor, about 6.5 times theirs on the spheres of
+  // docs/stability.md, would not be affordable either: auto does not spend
+  // an analysis on finding that out.
+  if (method == SecondOrderMethod::kAutomatic && preconditioner &&
+      preconditioner->factor_count() < path.steps() - 1) {
+    const int factors = preconditioner->factor_count();
+    estimate(monitor, x, hessian, bases, std::move(preconditioner), check);
+    check.description += "; not by inertia: newton-cg's " + std::to_string(path.steps() - 1) +
+                         " shell blocks shared " + std::to_string(factors) + " factor" + (factors == 1 ? "" : "s") +
+                         " within its budget, and the whole path's factor is several times theirs";
+    return check;
+  }
   // Without rigid modes the matrix is the path Hessian itself, whose analysis
   // a backend may have left in the monitor's path factor.
   Eigen::SparseMatrix<double> restricted_hessian;
