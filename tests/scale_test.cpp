@@ -188,23 +188,23 @@ TEST(FactorMemoryLimit, NewtonRefusesAndTheCheckEstimatesInstead) {
     EXPECT_NE(std::string(error.what()).find("GB allowed"), std::string::npos) << error.what();
   }
   o.backend = Backend::kNewtonCG;
-  o.second_order_method = SecondOrderMethod::kInertia;
-  x = start;
-  const SolverSummary limited = solve(e, o, x);
+  const auto solve_with = [&](SecondOrderMethod method) {
+    o.second_order_method = method;
+    x = start;
+    return solve(e, o, x);
+  };
+  const SolverSummary limited = solve_with(SecondOrderMethod::kInertia);
   EXPECT_EQ(limited.status, Status::kStationary) << limited.message;
   EXPECT_FALSE(limited.second_order_checked);
   EXPECT_NE(limited.message.find("not checked for a minimum: the Cholesky factor"), std::string::npos)
       << limited.message;
-  o.second_order_method = SecondOrderMethod::kAutomatic;
-  x = start;
-  const SolverSummary estimated = solve(e, o, x);
+  const SolverSummary estimated = solve_with(SecondOrderMethod::kAutomatic);
   EXPECT_EQ(estimated.status, Status::kConverged) << estimated.message;
   EXPECT_TRUE(estimated.second_order_estimated);
   EXPECT_NE(estimated.message.find("the inertia's factor does not fit: the Cholesky factor"), std::string::npos)
       << estimated.message;
   o.factor_memory_limit = 0.0;  // this machine's memory: the inertia
-  x = start;
-  const SolverSummary checked = solve(e, o, x);
+  const SolverSummary checked = solve_with(SecondOrderMethod::kAutomatic);
   EXPECT_EQ(checked.status, Status::kConverged) << checked.message;
   EXPECT_TRUE(checked.second_order_checked);
   EXPECT_FALSE(checked.second_order_estimated);
