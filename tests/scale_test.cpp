@@ -146,19 +146,28 @@ TEST(SharedShellFactors, BudgetGroupsShellsAndStillPreconditions) {
 
 // auto does not try the inertia where newton-cg's shell blocks had to share
 // factors (the whole path's factor is several times theirs): it estimates
-// with the preconditioner newton-cg left. With a factor per shell it tries.
+// with the preconditioner newton-cg left. With a factor per shell, or the
+// diagonal preconditioner (no factors), it tries.
 TEST(SharedShellFactors, AutoEstimatesWhereTheShellFactorsShare) {
   PathEnergy e = make_energy(bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply"), 4);
   VectorXd x = e.linear_interpolation();
   ASSERT_EQ(solve(e, tight_options(e, x, Backend::kNewtonCG), x).status, Status::kConverged);
   const Eigen::SparseMatrix<double> upper = path_hessian(e, x);
-  for (const auto& [budget, estimated] :
-       std::vector<std::pair<double, bool>>{{1.0, true}, {detail::ShellPreconditioner::kDefaultFactorBudget, false}}) {
-    SCOPED_TRACE(budget);
+  struct Case {
+    PreconditionerKind kind;
+    double budget;
+    bool estimated;
+  };
+  const double full = detail::ShellPreconditioner::kDefaultFactorBudget;
+  for (const Case& c : {Case{PreconditionerKind::kTimeCoupled, 1.0, true},
+                        Case{PreconditionerKind::kTimeCoupled, full, false},
+                        Case{PreconditionerKind::kDiagonal, full, false}}) {  // no factors: not shared ones
+    SCOPED_TRACE(c.budget);
+    const bool estimated = c.estimated;
     SolverOptions o;
     SolverSummary summary;
     detail::SolveMonitor monitor(e, o, summary);
-    auto left = std::make_unique<detail::ShellPreconditioner>(PreconditionerKind::kTimeCoupled, upper, e, budget);
+    auto left = std::make_unique<detail::ShellPreconditioner>(c.kind, upper, e, c.budget);
     long factorizations = 0;
     ASSERT_TRUE(left->update(upper, x, 2, factorizations));
     Eigen::SparseMatrix<double> storage;

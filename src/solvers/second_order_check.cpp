@@ -260,7 +260,7 @@ void estimate(SolveMonitor& monitor, const Eigen::VectorXd& x, const Eigen::Spar
   const PencilEigenpair lowest =
       lowest_pencil_eigenpair(multiply, precondition, project, x.size(), kEstimateIterations, kEstimateTolerance);
   check.estimated = true;
-  const std::string how = " (Lanczos preconditioned by the shell blocks, " + std::to_string(lowest.iterations) +
+  const std::string how = " (Lanczos, M newton-cg's preconditioner, " + std::to_string(lowest.iterations) +
                           (lowest.iterations == 1 ? " iteration" : " iterations") + ", residual " +
                           format(lowest.residual) + ")";
   if (lowest.value < 0) {
@@ -270,14 +270,14 @@ void estimate(SolveMonitor& monitor, const Eigen::VectorXd& x, const Eigen::Spar
     Eigen::VectorXd image;
     multiply(check.direction, image);
     check.lowest_eigenvalue = check.direction.dot(image) - shift;  // the Rayleigh quotient of H: an upper bound
-    check.description = "not a minimum: " + matrix + " has negative curvature, M^-1 (H + dI) has the eigenvalue " +
-                        format(lowest.value) + how + "; H's Rayleigh quotient there " +
+    check.description = "not a minimum: " + matrix + " has negative curvature: the eigenvalue " +
+                        format(lowest.value) + " of M^-1 times it" + how + "; H's Rayleigh quotient there " +
                         format(check.lowest_eigenvalue);
   } else if (lowest.converged && lowest.value - lowest.residual > 0) {
     check.minimum = true;
     check.negative_eigenvalues = 0;
-    check.description = "a minimum by estimate: the lowest eigenvalue of M^-1 (" + matrix + "), M the shell blocks' "
-                        "factors, is " + format(lowest.value) + how;
+    check.description = "a minimum by estimate: the lowest eigenvalue of M^-1 (" + matrix + ") is " +
+                        format(lowest.value) + how;
   } else {
     check.checked = false;
     check.description = "not checked for a minimum: the lowest eigenvalue of M^-1 (" + matrix + ") is not resolved, " +
@@ -315,7 +315,7 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
   // budget), the path's factor, about 6.5 times theirs on the spheres of
   // docs/stability.md, would not be affordable either: auto does not spend
   // an analysis on finding that out.
-  if (method == SecondOrderMethod::kAutomatic && preconditioner &&
+  if (method == SecondOrderMethod::kAutomatic && preconditioner && preconditioner->factor_count() > 0 &&
       preconditioner->factor_count() < path.steps() - 1) {
     const int factors = preconditioner->factor_count();
     estimate(monitor, x, hessian, bases, std::move(preconditioner), check);
