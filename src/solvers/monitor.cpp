@@ -89,8 +89,6 @@ void SolveMonitor::leave_for_the_check(Eigen::SparseMatrix<double>& hessian,
 
 void SolveMonitor::take_left_for_the_check(Eigen::SparseMatrix<double>& hessian,
                                            std::unique_ptr<ShellPreconditioner>& preconditioner) {
-  hessian.resize(0, 0);
-  hessian.data().squeeze();
   hessian.swap(hessian_for_the_check_);
   preconditioner = std::move(preconditioner_for_the_check_);
 }

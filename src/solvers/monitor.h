@@ -65,8 +65,8 @@ class SolveMonitor {
   /// preconditioner at the last iterate, for the estimate (any positive
   /// definite M serves there; this one saves the shell blocks'
   /// factorisations). Both hand over by swapping (Eigen's sparse matrices
-  /// copy on moving); take_ leaves `hessian` empty and `preconditioner` null
-  /// where nothing was left.
+  /// copy on moving); take_ wants an empty `hessian` and leaves it empty and
+  /// `preconditioner` null where nothing was left.
   void leave_for_the_check(Eigen::SparseMatrix<double>& hessian, std::unique_ptr<ShellPreconditioner> preconditioner);
   void take_left_for_the_check(Eigen::SparseMatrix<double>& hessian, std::unique_ptr<ShellPreconditioner>& preconditioner);
 

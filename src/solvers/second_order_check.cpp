@@ -84,6 +84,27 @@ std::vector<Eigen::MatrixXd> orthonormal(const std::vector<Eigen::MatrixXd>& bas
   return result;
 }
 
+// The lowest Ritz pair of a Lanczos tridiagonal T (diagonal `alpha`, off
+// diagonal `beta`, one shorter) whose next off-diagonal entry is `next`:
+// its value, its eigenvector of T, the residual next·|last component| and the
+// largest |Ritz value| (the scale tolerances are relative to).
+struct RitzPair {
+  double value = 0.0, residual = 0.0, scale = 0.0;
+  Eigen::VectorXd coefficients;
+};
+RitzPair lowest_ritz_pair(const std::vector<double>& alpha, const std::vector<double>& beta, double next) {
+  const auto j = static_cast<Eigen::Index>(alpha.size());
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> tridiagonal;
+  tridiagonal.computeFromTridiagonal(Eigen::Map<const Eigen::VectorXd>(alpha.data(), j),
+                                     Eigen::Map<const Eigen::VectorXd>(beta.data(), j - 1), Eigen::ComputeEigenvectors);
+  RitzPair pair;
+  pair.value = tridiagonal.eigenvalues()[0];
+  pair.coefficients = tridiagonal.eigenvectors().col(0);
+  pair.residual = next * std::abs(pair.coefficients[j - 1]);
+  pair.scale = tridiagonal.eigenvalues().cwiseAbs().maxCoeff();
+  return pair;
+}
+
 }  // namespace
 
 Eigenpair lowest_eigenpair(const std::function<void(const Eigen::VectorXd&, Eigen::VectorXd&)>& multiply,
@@ -111,15 +132,11 @@ Eigenpair lowest_eigenpair(const std::function<void(const Eigen::VectorXd&, Eige
     }
     const double next = w.norm();
     pair.iterations = j + 1;
-    // The lowest Ritz pair of the tridiagonal T_{j+1}.
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> tridiagonal;
-    tridiagonal.computeFromTridiagonal(Eigen::Map<Eigen::VectorXd>(alpha.data(), j + 1),
-                                       Eigen::Map<Eigen::VectorXd>(beta.data(), j), Eigen::ComputeEigenvectors);
-    pair.value = tridiagonal.eigenvalues()[0];
-    ritz = tridiagonal.eigenvectors().col(0);
-    pair.residual = next * std::abs(ritz[j]);
-    const double scale = tridiagonal.eigenvalues().cwiseAbs().maxCoeff();
-    if (pair.residual <= tolerance * scale || next <= 1e-14 * scale || j + 1 == steps) break;
+    const RitzPair lowest = lowest_ritz_pair(alpha, beta, next);
+    pair.value = lowest.value;
+    pair.residual = lowest.residual;
+    ritz = lowest.coefficients;
+    if (pair.residual <= tolerance * lowest.scale || next <= 1e-14 * lowest.scale || j + 1 == steps) break;
     beta.push_back(next);
     q = w / next;
   }
@@ -168,15 +185,12 @@ PencilEigenpair lowest_pencil_eigenpair(const LinearMap& multiply, const LinearM
         continue;
       }
       alpha.push_back(a);
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> tridiagonal;
-      tridiagonal.computeFromTridiagonal(Eigen::Map<Eigen::VectorXd>(alpha.data(), j + 1),
-                                         Eigen::Map<Eigen::VectorXd>(beta.data(), j), Eigen::ComputeEigenvectors);
+      const RitzPair lowest = lowest_ritz_pair(alpha, beta, norm);
       pair.iterations = j + 1;
-      pair.value = tridiagonal.eigenvalues()[0];
-      pair.coefficients = tridiagonal.eigenvectors().col(0);
-      pair.residual = norm * std::abs(pair.coefficients[j]);
-      const double scale = tridiagonal.eigenvalues().cwiseAbs().maxCoeff();
-      pair.converged = pair.residual <= tolerance * std::abs(pair.value) || norm <= 1e-14 * scale;
+      pair.value = lowest.value;
+      pair.coefficients = lowest.coefficients;
+      pair.residual = lowest.residual;
+      pair.converged = pair.residual <= tolerance * std::abs(pair.value) || norm <= 1e-14 * lowest.scale;
       if (pair.converged || !(norm > 0)) return;
       beta.push_back(norm);
       p_previous = p;
@@ -352,7 +366,7 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
         check.description = "not checked for a minimum: " + does_not_fit;
         return check;
       }
-      restricted_hessian.resize(0, 0);
+      Eigen::SparseMatrix<double>().swap(restricted_hessian);  // freed (resize keeps the storage)
       monitor.release_path_cholesky();
       estimate(monitor, x, hessian, bases, std::move(preconditioner), check);
       check.description += "; the inertia's factor does not fit: " + does_not_fit;
