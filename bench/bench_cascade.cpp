@@ -11,9 +11,13 @@
 //
 //   bench_cascade [--data DIR] [--out DIR] [--threads N] [--rtol R] [--minutes M]
 //                 [--scenes finger,cactus,sphere] [--backends newton,newton-cg,kinsol,ipopt,dfp,lbfgs]
-//                 [--levels 1,2,3,4,auto] [--coarsest-steps 0] [--second-order-method auto] [--tag NAME]
+//                 [--levels 1,2,3,4,auto] [--coarsest-steps 0] [--second-order-method auto]
+//                 [--processes each|one] [--tag NAME]
 //
-// Each run stops (status interrupted) after M minutes of wall time. A backend
+// Each run is a process of its own (bench::run_in_child), as a command is;
+// --processes one runs them all in this one, where a run finds the heap of
+// the runs before it grown already. Each run stops (status interrupted)
+// after M minutes of wall time. A backend
 // label "a/b" runs backend a on the coarse levels and b on the finest.
 // --coarsest-steps K0 sets K on the coarsest level (0: the cascade's rule,
 // K halved per level down to 2; 8: no temporal refinement). --tag names the
@@ -244,7 +248,13 @@ int main(int argc, char** argv) {
                                      {"levels", "1,2,3,4,auto"},
                                      {"coarsest-steps", "0"},
                                      {"second-order-method", "auto"},
+                                     {"processes", "each"},
                                      {"tag", ""}});
+  if (given["processes"] != "each" && given["processes"] != "one") {
+    std::fprintf(stderr, "bench_cascade: --processes must be each or one\n");
+    return 1;
+  }
+  const bool own_processes = given["processes"] == "each";
   const int threads = std::stoi(given["threads"]), coarsest_steps = std::stoi(given["coarsest-steps"]);
   const double rtol = std::stod(given["rtol"]), minutes = std::stod(given["minutes"]);
   const std::string base = given["out"] + "/bench_cascade" + (given["tag"].empty() ? "" : "_" + given["tag"]);
@@ -254,6 +264,7 @@ int main(int argc, char** argv) {
          "iterations_per_level,seconds_per_level,vertices_per_level,steps_per_level,gradient_norm,path_energy\n";
   auto write_json = [&](const nlohmann::json& targets) {
     std::ofstream(base + ".json") << nlohmann::json{{"threads", threads},
+                                                     {"processes", given["processes"]},
                                                      {"rtol", rtol},
                                                      {"minutes", minutes},
                                                      {"coarsest_steps", coarsest_steps},
@@ -272,9 +283,11 @@ int main(int argc, char** argv) {
       const Problem problem = load(*scene, given["data"]);
       for (const std::string& backend : bench::split(given["backends"]))
         for (const std::string& levels : bench::split(given["levels"])) {
-          const nlohmann::json r =
-              run(*scene, problem, backend, levels, threads, rtol, minutes, coarsest_steps,
-                  second_order_method_from_string(given["second-order-method"]));
+          const auto one_run = [&] {
+            return run(*scene, problem, backend, levels, threads, rtol, minutes, coarsest_steps,
+                       second_order_method_from_string(given["second-order-method"]));
+          };
+          const nlohmann::json r = own_processes ? bench::run_in_child(one_run) : one_run();
           runs.push_back(r);
           std::string iterations, seconds, vertices, steps;
           for (const nlohmann::json& l : r["per_level"]) {

@@ -7,6 +7,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <shellnewton/config.h>
@@ -15,11 +16,61 @@
 #include <shellnewton/path_energy.h>
 #include <shellnewton/solver.h>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <thread>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <vector>
 
 namespace shellnewton::bench {
+
+/// body() in a child process of its own, its JSON passed back through a
+/// pipe, so that no run of a benchmark finds the heap an earlier one grew
+/// and kept (retain_freed_memory): every run then starts as a command does,
+/// with memory that is touched for the first time. That is not free: on
+/// this machine's virtual machine the first touch costs about 2 ms per MB,
+/// and the finger's finest level touches some 115 MB (docs/multilevel.md,
+/// "Measuring a cascade"). The parent must not have run OpenMP or
+/// OpenBLAS threads before (the child of a threaded process inherits
+/// locks held by threads it does not have). An exception in the child
+/// becomes an std::runtime_error in the parent.
+inline nlohmann::json run_in_child(const std::function<nlohmann::json()>& body) {
+  int pipe_ends[2];
+  if (pipe(pipe_ends) != 0) throw std::runtime_error("bench: no pipe for a child process");
+  std::fflush(stdout);
+  std::fflush(stderr);
+  const pid_t child = fork();
+  if (child < 0) throw std::runtime_error("bench: fork failed");
+  if (child == 0) {
+    close(pipe_ends[0]);
+    std::string text;
+    try {
+      text = body().dump();
+    } catch (const std::exception& e) {
+      text = nlohmann::json{{"child_error", e.what()}}.dump();
+    }
+    std::fflush(stdout);
+    for (std::size_t done = 0; done < text.size();) {
+      const ssize_t n = write(pipe_ends[1], text.data() + done, text.size() - done);
+      if (n <= 0) _exit(2);
+      done += static_cast<std::size_t>(n);
+    }
+    _exit(0);
+  }
+  close(pipe_ends[1]);
+  std::string text;
+  char buffer[65536];
+  for (ssize_t n; (n = read(pipe_ends[0], buffer, sizeof buffer)) > 0;) text.append(buffer, static_cast<std::size_t>(n));
+  close(pipe_ends[0]);
+  int status = 0;
+  waitpid(child, &status, 0);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || text.empty())
+    throw std::runtime_error("bench: a child process failed (status " + std::to_string(status) + ")");
+  nlohmann::json result = nlohmann::json::parse(text);
+  if (result.contains("child_error")) throw std::runtime_error(result["child_error"].get<std::string>());
+  return result;
+}
 
 /// Returns `defaults` with the values given on the command line; exits with
 /// status 1 on an unknown option or a missing value, or when the output

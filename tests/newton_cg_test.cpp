@@ -14,6 +14,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
 #include <cstdio>
@@ -216,6 +217,69 @@ TEST(NewtonCgParts, PreconditionerIsSymmetricAndBlindToRigidMotions) {
     m.apply(motion, zm, 1);
     EXPECT_LE(zm.norm(), 1e-9 * za.norm() * motion.norm() / a.norm());
   }
+}
+
+// Kept factors: with fixed vertices (no projection) M is exactly the last
+// update's wherever it is kept; without them it projects with the rigid
+// modes of the new point. kept() counts the iterates since the update.
+TEST(NewtonCgParts, KeptFactorsAreTheLastUpdatesProjectedAtTheNewPoint) {
+  Rng rng(10);
+  struct Case {
+    Scene scene;
+    bool rigid;
+  };
+  for (const Case& c : {Case{bundled_scene("bumps/bumps_0.ply", "bumps/bumps_1.ply", "bumps/bumps_fixed.txt"), false},
+                        Case{bundled_scene("plate/plate121.ply", "plate/plate121_rolledA.ply"), true}}) {
+    SCOPED_TRACE(c.rigid ? "plate, rigid modes" : "bumps, fixed vertices");
+    PathEnergy e = make_energy(c.scene, 4);
+    const VectorXd x = e.linear_interpolation();
+    const Eigen::SparseMatrix<double> upper = path_hessian(e, x);
+    detail::ShellPreconditioner kept(PreconditionerKind::kTimeCoupled, upper, e);
+    detail::ShellPreconditioner reference(PreconditionerKind::kTimeCoupled, upper, e);
+    long factorizations = 0;
+    ASSERT_TRUE(kept.update(upper, x, 1, factorizations));
+    ASSERT_TRUE(reference.update(upper, x, 1, factorizations));
+    EXPECT_EQ(kept.kept(), 0);
+    // The next point: every shell turned a little about the z axis and moved.
+    const Eigen::Matrix3d turn = Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    VectorXd next = x;
+    for (Eigen::Index j = 0; j < next.size() / 3; ++j)
+      next.segment<3>(3 * j) = turn * next.segment<3>(3 * j) + Eigen::Vector3d(0.01, 0.0, 0.0);
+    kept.keep_factors(next, 1);
+    kept.keep_factors(next, 1);
+    EXPECT_EQ(kept.kept(), 2);
+    const VectorXd r = random_vector(rng, x.size(), 1.0);
+    VectorXd z, z_reference;
+    kept.apply(r, z, 1);
+    reference.apply(r, z_reference, 1);
+    if (!c.rigid) {
+      EXPECT_EQ(z, z_reference);
+      continue;
+    }
+    // A rigid motion of shell 2 at the new point is annihilated; at the old one it was not.
+    const std::vector<Vertices> shells = e.shells(next);
+    VectorXd motion = VectorXd::Zero(x.size());
+    const Eigen::Index f = e.num_free_vertices();
+    for (Eigen::Index j = 0; j < f; ++j)
+      motion.segment<3>(3 * (f + j)) =
+          Eigen::Vector3d(0.3, -0.2, 0.5) + Eigen::Vector3d(0.7, 0.1, -0.4).cross(Eigen::Vector3d(shells[2].row(j).transpose()));
+    VectorXd zm, zm_reference;
+    kept.apply(motion, zm, 1);
+    reference.apply(motion, zm_reference, 1);
+    EXPECT_LE(zm.norm(), 1e-9 * z.norm() * motion.norm() / r.norm());
+    EXPECT_GT(zm_reference.norm(), 1e-6 * z.norm() * motion.norm() / r.norm());
+    ASSERT_TRUE(kept.update(upper, x, 1, factorizations));
+    EXPECT_EQ(kept.kept(), 0);
+  }
+}
+
+// Eisenstat & Walker's choice 2 (γ = 0.9, α = 2): 0.9 · reduction², not
+// below 0.9 · forcing² while that exceeds 0.1, and capped.
+TEST(NewtonCgParts, EisenstatWalkerForcing) {
+  EXPECT_DOUBLE_EQ(detail::eisenstat_walker_forcing(0.2, 0.1, 0.5), 0.9 * 0.01);      // safeguard off: 0.036 <= 0.1
+  EXPECT_DOUBLE_EQ(detail::eisenstat_walker_forcing(0.5, 0.1, 0.5), 0.9 * 0.25);      // safeguard on
+  EXPECT_DOUBLE_EQ(detail::eisenstat_walker_forcing(0.5, 0.9, 0.5), 0.5);             // capped
+  EXPECT_DOUBLE_EQ(detail::eisenstat_walker_forcing(0.01, 1e-4, 0.5), 0.9 * 1e-8);  // the quadratic tail
 }
 
 // ---------------------------------------------------------------------------

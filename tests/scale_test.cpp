@@ -180,6 +180,34 @@ TEST(SharedShellFactors, AutoEstimatesWhereTheShellFactorsShare) {
   }
 }
 
+// What newton-cg leaves the check: a Hessian it says is the exact one at the
+// end point is used as it is (no second assembly), any other is assembled
+// anew. A wrong left matrix (−H, negative definite) shows which happened.
+TEST(LeftForTheCheck, TheExactHessianAtTheEndPointIsUsedAnyOtherIsAssembled) {
+  const Scene plate = pinned_plate();
+  PathEnergy e = make_energy(plate, 3);
+  VectorXd x = e.linear_interpolation();
+  ASSERT_EQ(solve(e, tight_options(e, x, Backend::kNewtonCG), x).status, Status::kConverged);
+  const Eigen::SparseMatrix<double> negated = -path_hessian(e, x);
+  const VectorXd elsewhere = x + VectorXd::Constant(x.size(), 1e-3);
+  struct Case {
+    const VectorXd* exact_at;
+    bool used;
+  };
+  for (const Case& c : {Case{&x, true}, Case{&elsewhere, false}, Case{nullptr, false}}) {
+    SCOPED_TRACE(c.used ? "at the end point" : c.exact_at ? "elsewhere" : "not said");
+    SolverOptions o;
+    o.second_order_method = SecondOrderMethod::kInertia;
+    SolverSummary summary;
+    detail::SolveMonitor monitor(e, o, summary);
+    Eigen::SparseMatrix<double> storage = negated;
+    monitor.leave_for_the_check(storage, nullptr, c.exact_at);
+    const detail::SecondOrderCheck check = detail::check_second_order(monitor, x);
+    EXPECT_TRUE(check.checked) << check.description;
+    EXPECT_EQ(check.minimum, !c.used) << check.description;
+  }
+}
+
 // A path whose whole-Hessian factor may not take the memory it needs:
 // newton refuses before factorising, and newton-cg (which factorises only
 // shell blocks) ends stationary, its end point not checked, saying why.

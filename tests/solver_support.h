@@ -261,7 +261,8 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
       count("CG solves", s.linear_solves, n, 2 * n);
       count("CG iterations", s.krylov_iterations, n, kAny);
       count("Hessians", s.hessian_evaluations, std::min(n, 1L), 2 * n);
-      count("factorisations", s.factorizations, s.hessian_evaluations * interior_shells, kAny);
+      // Every shell block at the first Hessian; later ones may keep the factors (newton_cg.cpp).
+      count("factorisations", s.factorizations, std::min(n, 1L) * interior_shells, kAny);
       count("energies", s.energy_evaluations, s.gradient_evaluations + n, kAny);
       break;
     case Backend::kKinsol:

@@ -56,14 +56,19 @@ std::int64_t checked_hessian_nonzeros(const std::vector<int>& degree, int steps)
   return nonzeros;
 }
 
-Eigen::SparseMatrix<double> HessianLayout::pattern() const {
-  Eigen::SparseMatrix<double> m(size, size);
+void HessianLayout::write_pattern(Eigen::SparseMatrix<double>& m) const {
+  m.resize(size, size);
   m.resizeNonZeros(nonzeros());
   std::copy(outer.begin(), outer.end(), m.outerIndexPtr());
   int* inner = m.innerIndexPtr();
   for (int k = 1; k < steps; ++k)
     for (int b = 0; b < num_free; ++b)
       for (int c = 0; c < 3; ++c) for_each_row(k, b, c, [&inner](Eigen::Index r) { *inner++ = static_cast<int>(r); });
+}
+
+Eigen::SparseMatrix<double> HessianLayout::pattern() const {
+  Eigen::SparseMatrix<double> m;
+  write_pattern(m);
   std::fill(m.valuePtr(), m.valuePtr() + m.nonZeros(), 0.0);
   return m;
 }

@@ -450,7 +450,7 @@ double PathEnergy::Impl::evaluate(const Eigen::VectorXd& x, Order order, Eigen::
   double* hess_values = nullptr;
   if (grad) grad->setZero(n);
   if (hess) {
-    if (!has_pattern(*hess)) *hess = layout.pattern();
+    if (!has_pattern(*hess)) layout.write_pattern(*hess);  // values zeroed below
     hess_values = hess->valuePtr();
     const Eigen::Index nnz = hess->nonZeros();
 #pragma omp parallel for schedule(static) num_threads(threads)

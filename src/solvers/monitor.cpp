@@ -82,15 +82,22 @@ SparseCholesky& SolveMonitor::path_cholesky() {
 void SolveMonitor::release_path_cholesky() { path_cholesky_.reset(); }
 
 void SolveMonitor::leave_for_the_check(Eigen::SparseMatrix<double>& hessian,
-                                       std::unique_ptr<ShellPreconditioner> preconditioner) {
+                                       std::unique_ptr<ShellPreconditioner> preconditioner,
+                                       const Eigen::VectorXd* exact_at) {
   hessian_for_the_check_.swap(hessian);
   preconditioner_for_the_check_ = std::move(preconditioner);
+  hessian_for_the_check_exact_at_ = exact_at ? *exact_at : Eigen::VectorXd();
 }
 
-void SolveMonitor::take_left_for_the_check(Eigen::SparseMatrix<double>& hessian,
-                                           std::unique_ptr<ShellPreconditioner>& preconditioner) {
+bool SolveMonitor::take_left_for_the_check(Eigen::SparseMatrix<double>& hessian,
+                                           std::unique_ptr<ShellPreconditioner>& preconditioner,
+                                           const Eigen::VectorXd& x) {
   hessian.swap(hessian_for_the_check_);
   preconditioner = std::move(preconditioner_for_the_check_);
+  const bool exact_at_x = hessian.nonZeros() > 0 && hessian_for_the_check_exact_at_.size() == x.size() &&
+                          hessian_for_the_check_exact_at_ == x;
+  hessian_for_the_check_exact_at_.resize(0);
+  return exact_at_x;
 }
 
 double SolveMonitor::energy(const Eigen::VectorXd& x) {

@@ -64,11 +64,16 @@ class SolveMonitor {
   /// Hessian's storage, to be assembled anew in place, and its
   /// preconditioner at the last iterate, for the estimate (any positive
   /// definite M serves there; this one saves the shell blocks'
-  /// factorisations). Both hand over by swapping (Eigen's sparse matrices
-  /// copy on moving); take_ wants an empty `hessian` and leaves it empty and
-  /// `preconditioner` null where nothing was left.
-  void leave_for_the_check(Eigen::SparseMatrix<double>& hessian, std::unique_ptr<ShellPreconditioner> preconditioner);
-  void take_left_for_the_check(Eigen::SparseMatrix<double>& hessian, std::unique_ptr<ShellPreconditioner>& preconditioner);
+  /// factorisations). `exact_at`, if given, is the point where `hessian`
+  /// holds the exact Hessian, which the check then need not assemble. Both
+  /// hand over by swapping (Eigen's sparse matrices copy on moving); take_
+  /// wants an empty `hessian` and leaves it empty and `preconditioner` null
+  /// where nothing was left; it returns whether `hessian` is the exact
+  /// Hessian at x.
+  void leave_for_the_check(Eigen::SparseMatrix<double>& hessian, std::unique_ptr<ShellPreconditioner> preconditioner,
+                           const Eigen::VectorXd* exact_at = nullptr);
+  bool take_left_for_the_check(Eigen::SparseMatrix<double>& hessian, std::unique_ptr<ShellPreconditioner>& preconditioner,
+                               const Eigen::VectorXd& x);
 
   /// Records an iteration (0: the start) and calls the progress callback.
   /// Returns false when the callback asks to stop, and when the time limit
@@ -99,6 +104,7 @@ class SolveMonitor {
   std::unique_ptr<SparseCholesky> path_cholesky_;
   Eigen::SparseMatrix<double> hessian_for_the_check_;
   std::unique_ptr<ShellPreconditioner> preconditioner_for_the_check_;
+  Eigen::VectorXd hessian_for_the_check_exact_at_;  // empty: not known to be the exact Hessian anywhere
   const SolverOptions& options_;
   SolverSummary& summary_;
   Clock::time_point start_ = Clock::now();

@@ -54,14 +54,6 @@ void check_factor_fits(const SparseCholesky& cholesky, double limit) {
     throw InputError("newton: " + why + "; newton-cg factorises only the shell blocks");
 }
 
-// Eisenstat & Walker's forcing term (their choice 2, γ = 0.9, α = 2, with
-// its safeguard) after an iteration that reduced ‖∇E‖ by `reduction`.
-double next_forcing(double forcing, double reduction) {
-  double next = 0.9 * reduction * reduction;
-  if (0.9 * forcing * forcing > 0.1) next = std::max(next, 0.9 * forcing * forcing);
-  return std::min(kMaxForcing, next);
-}
-
 // The Newton direction d of (H + τI) d = −∇E by CG preconditioned with the
 // factorisation `cholesky` holds (of an earlier Hessian), to the relative
 // residual `forcing`. Returns why CG stopped; d is usable only on kResidual.
@@ -230,7 +222,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
       energy = monitor.gradient(x, grad);
     }
     shift_decrease = std::min(0.25, grad.norm() / gradient_norm);
-    forcing = next_forcing(forcing, grad.norm() / gradient_norm);
+    forcing = eisenstat_walker_forcing(forcing, grad.norm() / gradient_norm, kMaxForcing);
     gradient_norm = grad.norm();
     if (!monitor.record(iteration, x, energy, gradient_norm, step, shift))
       return monitor.finish(Status::kInterrupted, "interrupted after iteration " + std::to_string(iteration), energy,

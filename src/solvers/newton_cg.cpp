@@ -29,6 +29,9 @@ constexpr double kShrinkRatio = 0.25, kExpandRatio = 0.75;
 constexpr double kResolvedDecrease = 1e-12;  // relative to |E|: below, E differences are mostly round-off
 constexpr double kStepRoundOff = 1e-15;      // relative to max |x_i|: a smaller step leaves x as it is
 constexpr int kMaxCgIterations = 1000;
+constexpr double kMaxForcing = 0.5;  // CG's relative residual, at most
+// A shell factorisation costs about 10–20 CG iterations on the finger: past this many its factors are renewed.
+constexpr int kKeptFactorCgIterations = 10;
 
 // Finishes the solve when ‖∇E‖ meets the tolerance or the iteration limit is
 // passed (the messages are the newton backend's); true when it did.
@@ -69,17 +72,20 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
   std::optional<SymmetricProduct> product;
   std::unique_ptr<ShellPreconditioner> preconditioner;
   bool preconditioner_valid = false;  // its last update succeeded
+  bool exact_hessian_at_x = false;    // `hessian` holds the exact Hessian at x
   // However the solve ends, the end point's check may use them (monitor.h).
   struct LeaveForTheCheck {
     SolveMonitor& monitor;
     Eigen::SparseMatrix<double>& hessian;
     std::unique_ptr<ShellPreconditioner>& preconditioner;
     const bool& valid;
+    const bool& exact_at_x;
+    const Eigen::VectorXd& x;
     ~LeaveForTheCheck() {
       if (!valid) preconditioner.reset();
-      monitor.leave_for_the_check(hessian, std::move(preconditioner));
+      monitor.leave_for_the_check(hessian, std::move(preconditioner), exact_at_x ? &x : nullptr);
     }
-  } leave_for_the_check{monitor, hessian, preconditioner, preconditioner_valid};
+  } leave_for_the_check{monitor, hessian, preconditioner, preconditioner_valid, exact_hessian_at_x, x};
   const LinearMap multiply = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) { product->apply(in, out, threads); };
   const LinearMap precondition = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
     preconditioner->apply(in, out, threads);
@@ -89,28 +95,49 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
   const bool rigid_modes = has_rigid_modes(path, x);
   HessianPhase phase;
   double radius = 0.0;  // 0: not yet set
-  // Assembles the phase's Hessian at x and updates the product and the preconditioner; false when a shell
-  // block could not be made positive definite.
+  // Assembles the phase's Hessian at x and updates the product and the preconditioner (or, with
+  // `keep_factors`, only its projection); false when a shell block could not be made positive definite.
   bool assembled_exact = false;  // the kind of the Hessian the preconditioner was last built from
-  const auto assemble = [&] {
+  const auto assemble = [&](bool keep_factors) {
     if (preconditioner && phase.exact() != assembled_exact) preconditioner->forget_shifts();
     assembled_exact = phase.exact();
-    if (phase.exact())
-      monitor.hessian(x, hessian, grad);
-    else
+    if (!phase.exact())
       monitor.projected_hessian(x, hessian, grad);
+    else if (!exact_hessian_at_x)
+      monitor.hessian(x, hessian, grad);
+    exact_hessian_at_x = phase.exact();
     if (!product) {
       product.emplace(hessian);
       preconditioner = std::make_unique<ShellPreconditioner>(preconditioner_kind, hessian, path);  // no copy
     }
     return monitor.linear_algebra([&] {
       product->set_values(hessian);
+      if (keep_factors) {
+        preconditioner->keep_factors(x, threads);
+        return true;
+      }
       preconditioner_valid = preconditioner->update(hessian, x, threads, monitor.summary().factorizations);
       return preconditioner_valid;
     });
   };
+  // Near the minimiser the exact Hessian changes little between iterates, and
+  // the shell factors of one precondition the next CG nearly as well: they
+  // are kept while the exact phase goes on with interior steps whose CG took
+  // at most kKeptFactorCgIterations (docs/backends.md, "newton-cg").
+  int last_cg_iterations = 0;
+  bool last_step_interior = false;
+  const auto keeps_factors = [&] {
+    return phase.exact() && assembled_exact && preconditioner_valid && preconditioner->factor_count() > 0 &&
+           last_step_interior && last_cg_iterations <= kKeptFactorCgIterations;
+  };
+  double exact_forcing = kMaxForcing;  // Eisenstat–Walker's, updated at every accepted step
   const auto truncated_cg = [&] {
-    const double forcing = std::min(0.5, std::sqrt(gradient_norm));
+    // The projected model's steps converge linearly however accurately they
+    // are solved: there N&W's loose forcing term. The exact model's converge
+    // quadratically, and Eisenstat–Walker's term follows them: on the
+    // finger's finest of 4 levels 5 iterations instead of 7
+    // (docs/backends.md, "newton-cg").
+    const double forcing = phase.exact() ? exact_forcing : std::min(kMaxForcing, std::sqrt(gradient_norm));
     const TrustRegionStep step = monitor.linear_algebra(
         [&] { return steihaug_cg(multiply, precondition, grad, radius, forcing, kMaxCgIterations); });
     monitor.count_linear_solve();
@@ -126,14 +153,15 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
     if (finished(monitor, iteration, options.max_iterations, energy, gradient_norm)) return;
 
     if (new_iterate) {
-      if (!assemble()) return block_failure();
-      if (phase.exact() && phase.falls_back() && !rigid_modes && preconditioner->shifted()) {
+      if (!assemble(keeps_factors())) return block_failure();
+      if (phase.exact() && phase.falls_back() && !rigid_modes && preconditioner->kept() == 0 &&
+          preconditioner->shifted()) {
         // A shell block of the exact Hessian is not positive definite, so
         // neither is the Hessian: as newton after a failed factorisation,
         // this iteration steps with the projected one (docs/stability.md,
         // "Snap-through"; CG need not meet the negative curvature).
         phase.indefinite(gradient_norm);
-        if (!assemble()) return block_failure();
+        if (!assemble(false)) return block_failure();
       }
       new_iterate = false;
     }
@@ -169,7 +197,7 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
       // (docs/stability.md, "Snap-through"): as newton after a failed
       // factorisation, this iteration steps with the projected Hessian.
       phase.indefinite(gradient_norm);
-      if (!assemble()) return block_failure();
+      if (!assemble(false)) return block_failure();
       cg = truncated_cg();
       ratio = decrease_ratio();
     }
@@ -182,9 +210,19 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
       radius = 2 * radius;
     if (ratio > kAcceptRatio) {
       x = trial;
-      if (trial_grad.size() == 0) trial_energy = monitor.gradient(x, trial_grad);
+      // The exact phase's next iterate needs the exact Hessian, whose assembly
+      // gives the gradient too (a separate gradient costs a fifth of it), and
+      // at the last iterate the end point's check needs it.
+      exact_hessian_at_x = phase.exact() && trial_grad.size() == 0;
+      if (exact_hessian_at_x)
+        trial_energy = monitor.hessian(x, hessian, trial_grad);
+      else if (trial_grad.size() == 0)
+        trial_energy = monitor.gradient(x, trial_grad);
       energy = trial_energy;
       grad = trial_grad;
+      exact_forcing = eisenstat_walker_forcing(exact_forcing, grad.norm() / gradient_norm, kMaxForcing);
+      last_step_interior = cg.stop == CgStop::kResidual;
+      last_cg_iterations = cg.iterations;
       gradient_norm = grad.norm();
       new_iterate = true;
       phase.after_step(cg.stop == CgStop::kResidual, gradient_norm);

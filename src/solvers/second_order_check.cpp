@@ -245,9 +245,14 @@ void estimate(SolveMonitor& monitor, const Eigen::VectorXd& x, const Eigen::Spar
                              std::to_string(check.rigid_modes) + " rigid modes";
   // newton-cg's, from its last iterate, or one made here at x. Either projects
   // with the modes of the point it was made at: P on both sides keeps M⁻¹
-  // symmetric on the range of P at x.
-  if (!preconditioner) {
+  // symmetric on the range of P at x. Factors that newton-cg kept over
+  // iterates are made anew at x, in their analysis: older ones slow Lanczos
+  // down (on the finger's finest of 4 levels 52 steps, not 13, for factors
+  // three iterates old).
+  const bool made_here = !preconditioner;
+  if (made_here)
     preconditioner = std::make_unique<ShellPreconditioner>(PreconditionerKind::kTimeCoupled, hessian, path);
+  if (made_here || preconditioner->kept() > 0) {
     long factorizations = 0;  // not the backend's: the check's time has them
     if (!preconditioner->update(hessian, x, threads, factorizations)) {
       check.checked = false;
@@ -312,11 +317,10 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
   }
   PathEnergy& path = monitor.path();
   const std::vector<Eigen::MatrixXd> bases = rigid_mode_bases(path, x);
-  Eigen::SparseMatrix<double> hessian;  // newton-cg's storage, if it left it: assembled anew at x
+  Eigen::SparseMatrix<double> hessian;  // newton-cg's storage, if it left it: assembled anew at x unless it is H(x)
   std::unique_ptr<ShellPreconditioner> preconditioner;
-  monitor.take_left_for_the_check(hessian, preconditioner);
-  Eigen::VectorXd grad;
-  path.hessian(x, hessian, &grad);  // not in the backend's counts: timings.second_order_check has it
+  if (!monitor.take_left_for_the_check(hessian, preconditioner, x))
+    path.hessian(x, hessian);  // not in the backend's counts: timings.second_order_check has it
   const Gauge gauge = rigid_mode_gauge(bases, x.size());
   check.rigid_modes = gauge.dropped;
   check.shift = resolved_eigenvalue(hessian);

@@ -207,11 +207,8 @@ void for_each_factor(int count, int threads, const Body& body) {
 }
 }  // namespace
 
-bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const Eigen::VectorXd& x, int threads,
-                                 long& factorizations) {
+void ShellPreconditioner::update_modes(const Eigen::VectorXd& x, int threads) {
   const Eigen::Index n = block_size_;
-  const Eigen::VectorXd diagonal = kind_ == PreconditionerKind::kDiagonal ? Eigen::VectorXd(upper.diagonal())
-                                                                          : Eigen::VectorXd();
   std::vector<Eigen::MatrixXd> bases;
   if (path_) bases = rigid_mode_bases(*path_, x);
 #pragma omp parallel for schedule(static) num_threads(threads)
@@ -220,7 +217,23 @@ bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const
       rigid_modes_[static_cast<std::size_t>(s)] = orthonormal_columns(bases[static_cast<std::size_t>(s)]);
     else if (project_rigid_modes_)
       rigid_modes_[static_cast<std::size_t>(s)] = rigid_modes(x.segment(s * n, n));
-    if (kind_ == PreconditionerKind::kDiagonal) {
+  }
+}
+
+void ShellPreconditioner::keep_factors(const Eigen::VectorXd& x, int threads) {
+  SHELLNEWTON_CHECK(kind_ != PreconditionerKind::kDiagonal);
+  update_modes(x, threads);
+  ++kept_;
+}
+
+bool ShellPreconditioner::update(const Eigen::SparseMatrix<double>& upper, const Eigen::VectorXd& x, int threads,
+                                 long& factorizations) {
+  const Eigen::Index n = block_size_;
+  kept_ = 0;
+  update_modes(x, threads);
+  if (kind_ == PreconditionerKind::kDiagonal) {
+    const Eigen::VectorXd diagonal = upper.diagonal();
+    for (int s = 0; s < shells_; ++s) {
       const Eigen::VectorXd d = diagonal.segment(s * n, n);
       const double beta = kMinRelativeShift * std::max(d.cwiseAbs().maxCoeff(), 1e-300);
       inverse_diagonal_[static_cast<std::size_t>(s)] = d.cwiseAbs().cwiseMax(beta).cwiseInverse();

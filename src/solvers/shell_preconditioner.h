@@ -86,6 +86,12 @@ class ShellPreconditioner {
   /// modes of its shells). Returns false when a block could not be made
   /// positive definite. `factorizations` counts the attempts, failed included.
   bool update(const Eigen::SparseMatrix<double>& upper, const Eigen::VectorXd& x, int threads, long& factorizations);
+  /// Keeps the factors of the last update and projects with the rigid modes
+  /// at x: M for a nearby iterate, whose Hessian is close to theirs.
+  void keep_factors(const Eigen::VectorXd& x, int threads);
+  /// The keep_factors() calls since the last update: 0 when the factors are
+  /// of the Hessian at the last update's point.
+  int kept() const { return kept_; }
   void apply(const Eigen::VectorXd& r, Eigen::VectorXd& z, int threads) const;
   /// τ_k of shell k's block (of its group's) in the last update (0 for kDiagonal).
   double shift(int shell) const;
@@ -110,6 +116,7 @@ class ShellPreconditioner {
   };
   // Factorises `block` (the factor's shell block, a copy made for the update only) with a shift.
   bool update_factor(Factor& factor, const Eigen::SparseMatrix<double>& block, long& factorizations);
+  void update_modes(const Eigen::VectorXd& x, int threads);
   void project(Eigen::Ref<Eigen::VectorXd> v, int shell) const;
   // The shells' residuals r_s (projected) as the columns of a matrix, and back.
   Eigen::MatrixXd gather(const Eigen::VectorXd& r, const Factor& factor) const;
@@ -129,6 +136,7 @@ class ShellPreconditioner {
   std::vector<Eigen::VectorXd> inverse_diagonal_;  // kDiagonal, per shell
   std::vector<Eigen::MatrixXd> rigid_modes_;       // per shell: orthonormal columns (empty without projection)
   Eigen::MatrixXd time_coupling_;                  // kTimeCoupled: (T/2)⁻¹
+  int kept_ = 0;
 };
 
 /// The newton-cg backend with a chosen preconditioner (the baseline

@@ -84,4 +84,10 @@ TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondit
   return out;
 }
 
+double eisenstat_walker_forcing(double forcing, double reduction, double max_forcing) {
+  double next = 0.9 * reduction * reduction;
+  if (0.9 * forcing * forcing > 0.1) next = std::max(next, 0.9 * forcing * forcing);
+  return std::min(max_forcing, next);
+}
+
 }  // namespace shellnewton::detail

@@ -44,4 +44,10 @@ struct TrustRegionStep {
 TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondition, const Eigen::VectorXd& gradient,
                             double radius, double relative_tolerance, int max_iterations);
 
+/// Eisenstat & Walker's forcing term (their choice 2, γ = 0.9, α = 2, with
+/// its safeguard): the relative residual for the next inexact Newton step,
+/// after one with forcing term `forcing` that reduced ‖∇E‖ by the factor
+/// `reduction`; at most `max_forcing`.
+double eisenstat_walker_forcing(double forcing, double reduction, double max_forcing);
+
 }  // namespace shellnewton::detail
