@@ -131,13 +131,18 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
            last_step_interior && last_cg_iterations <= kKeptFactorCgIterations;
   };
   double exact_forcing = kMaxForcing;  // Eisenstat–Walker's, updated at every accepted step
+  bool exact_before = false;            // the last CG solve was of the exact model
   const auto truncated_cg = [&] {
     // The projected model's steps converge linearly however accurately they
-    // are solved: there N&W's loose forcing term. The exact model's converge
-    // quadratically, and Eisenstat–Walker's term follows them: on the
-    // finger's finest of 4 levels 5 iterations instead of 7
-    // (docs/backends.md, "newton-cg").
-    const double forcing = phase.exact() ? exact_forcing : std::min(kMaxForcing, std::sqrt(gradient_norm));
+    // are solved: there N&W's loose term min(1/2, sqrt(‖∇E‖)). The exact
+    // model's converge quadratically, and Eisenstat–Walker's term follows
+    // them, from the looser one's value where the exact phase begins: on the
+    // finger's finest of 4 levels 5 iterations instead of 7, on the spheres
+    // (‖∇E‖ small from the start) 4 (docs/backends.md, "newton-cg").
+    const double loose = std::min(kMaxForcing, std::sqrt(gradient_norm));
+    if (phase.exact() && !exact_before) exact_forcing = std::min(exact_forcing, loose);
+    exact_before = phase.exact();
+    const double forcing = phase.exact() ? exact_forcing : loose;
     const TrustRegionStep step = monitor.linear_algebra(
         [&] { return steihaug_cg(multiply, precondition, grad, radius, forcing, kMaxCgIterations); });
     monitor.count_linear_solve();
