@@ -29,6 +29,7 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <stdexcept>
 #include <nlohmann/json.hpp>
 #include <shellnewton/cascade.h>
 #include <shellnewton/errors.h>
@@ -288,6 +289,7 @@ int main(int argc, char** argv) {
                        second_order_method_from_string(given["second-order-method"]));
           };
           const nlohmann::json r = own_processes ? bench::run_in_child(one_run) : one_run();
+          if (r.is_null()) throw std::runtime_error("the run of " + backend + " with levels " + levels + " crashed");
           runs.push_back(r);
           std::string iterations, seconds, vertices, steps;
           for (const nlohmann::json& l : r["per_level"]) {

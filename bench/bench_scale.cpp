@@ -19,8 +19,6 @@
 // Writes OUT/NAME.json and OUT/NAME.csv (plot_scale.py draws the chart).
 
 #include <sys/resource.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
@@ -71,36 +69,19 @@ nlohmann::json run_case(const Case& c, double gtol, int threads, double minutes,
   return record;
 }
 
-// Forks, runs the case in the child and returns its record with the child's peak memory.
+// Runs the case in a child process and returns its record with the child's peak memory.
 nlohmann::json run_isolated(const Case& c, double gtol, int threads, double minutes, const std::string& check) {
-  int channel[2];
-  if (pipe(channel) != 0) throw InternalError("pipe failed");
-  const pid_t child = fork();
-  if (child < 0) throw InternalError("fork failed");
-  if (child == 0) {
-    close(channel[0]);
-    std::string text;
-    try {
-      text = run_case(c, gtol, threads, minutes, check).dump();
-    } catch (const std::exception& e) {
-      text = nlohmann::json{{"status", "error"}, {"message", e.what()}}.dump();
-    }
-    for (std::size_t written = 0; written < text.size();) {
-      const ssize_t n = write(channel[1], text.data() + written, text.size() - written);
-      if (n <= 0) _exit(3);
-      written += static_cast<std::size_t>(n);
-    }
-    _exit(0);
-  }
-  close(channel[1]);
-  std::string text;
-  char buffer[65536];
-  for (ssize_t n; (n = read(channel[0], buffer, sizeof buffer)) > 0;) text.append(buffer, static_cast<std::size_t>(n));
-  close(channel[0]);
-  int status = 0;
   rusage usage{};
-  wait4(child, &status, 0, &usage);
-  nlohmann::json record = text.empty() ? nlohmann::json{{"status", "crashed"}} : nlohmann::json::parse(text);
+  nlohmann::json record = bench::run_in_child(
+      [&] {
+        try {
+          return run_case(c, gtol, threads, minutes, check);
+        } catch (const std::exception& e) {
+          return nlohmann::json{{"status", "error"}, {"message", e.what()}};
+        }
+      },
+      &usage);
+  if (record.is_null()) record = {{"status", "crashed"}};
   record["backend"] = c.backend;
   record["level"] = c.level;
   record["steps"] = c.steps;

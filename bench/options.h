@@ -19,6 +19,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <vector>
@@ -26,16 +27,16 @@
 namespace shellnewton::bench {
 
 /// body() in a child process of its own, its JSON passed back through a
-/// pipe, so that no run of a benchmark finds the heap an earlier one grew
-/// and kept (retain_freed_memory): every run then starts as a command does,
-/// with memory that is touched for the first time. That is not free: on
-/// this machine's virtual machine the first touch costs about 2 ms per MB,
-/// and the finger's finest level touches some 115 MB (docs/multilevel.md,
-/// "Measuring a cascade"). The parent must not have run OpenMP or
-/// OpenBLAS threads before (the child of a threaded process inherits
-/// locks held by threads it does not have). An exception in the child
-/// becomes an std::runtime_error in the parent.
-inline nlohmann::json run_in_child(const std::function<nlohmann::json()>& body) {
+/// pipe: a case of a benchmark then starts as a command does, with memory
+/// that it touches for the first time, and does not find the heap an
+/// earlier case grew and kept (retain_freed_memory; docs/multilevel.md,
+/// "Measuring a cascade"). Returns null when the child died without an
+/// answer (a crash, the out-of-memory killer); an exception in the child
+/// becomes an std::runtime_error here. `usage`, if given, receives the
+/// child's resource usage (peak memory, processor time). The parent must
+/// not have started OpenMP or OpenBLAS threads (the child of a threaded
+/// process inherits locks held by threads it does not have).
+inline nlohmann::json run_in_child(const std::function<nlohmann::json()>& body, rusage* usage = nullptr) {
   int pipe_ends[2];
   if (pipe(pipe_ends) != 0) throw std::runtime_error("bench: no pipe for a child process");
   std::fflush(stdout);
@@ -64,9 +65,9 @@ inline nlohmann::json run_in_child(const std::function<nlohmann::json()>& body) 
   for (ssize_t n; (n = read(pipe_ends[0], buffer, sizeof buffer)) > 0;) text.append(buffer, static_cast<std::size_t>(n));
   close(pipe_ends[0]);
   int status = 0;
-  waitpid(child, &status, 0);
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || text.empty())
-    throw std::runtime_error("bench: a child process failed (status " + std::to_string(status) + ")");
+  rusage ignored{};
+  wait4(child, &status, 0, usage ? usage : &ignored);
+  if (text.empty()) return nullptr;
   nlohmann::json result = nlohmann::json::parse(text);
   if (result.contains("child_error")) throw std::runtime_error(result["child_error"].get<std::string>());
   return result;
