@@ -30,7 +30,7 @@ constexpr double kResolvedDecrease = 1e-12;  // relative to |E|: below, E differ
 constexpr double kStepRoundOff = 1e-15;      // relative to max |x_i|: a smaller step leaves x as it is
 constexpr int kMaxCgIterations = 1000;
 constexpr double kMaxForcing = 0.5;  // CG's relative residual, at most
-// A shell factorisation costs about 10–20 CG iterations on the finger: past this many its factors are renewed.
+// Kept shell factors that needed more CG iterations than this have aged: they are renewed.
 constexpr int kKeptFactorCgIterations = 10;
 
 // Finishes the solve when ‖∇E‖ meets the tolerance or the iteration limit is
