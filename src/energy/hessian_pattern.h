@@ -58,8 +58,7 @@ struct HessianLayout {
   Eigen::SparseMatrix<double> pattern() const;
   // Gives m this pattern in place, its values left unset: a Hessian's
   // storage is allocated once, not built and then copied (Eigen's sparse
-  // assignment copies), which on the finger (K = 8, 2.5 M entries) cost
-  // 0.07 s of page faults and copying.
+  // assignment copies).
   void write_pattern(Eigen::SparseMatrix<double>& m) const;
   // Whether m has exactly this pattern (compressed, same rows in every column).
   bool same_pattern(const Eigen::SparseMatrix<double>& m) const;

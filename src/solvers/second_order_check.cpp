@@ -246,9 +246,8 @@ void estimate(SolveMonitor& monitor, const Eigen::VectorXd& x, const Eigen::Spar
   // newton-cg's, from its last iterate, or one made here at x. Either projects
   // with the modes of the point it was made at: P on both sides keeps M⁻¹
   // symmetric on the range of P at x. Factors that newton-cg kept over
-  // iterates are made anew at x, in their analysis: older ones slow Lanczos
-  // down (on the finger's finest of 4 levels 52 steps, not 13, for factors
-  // three iterates old).
+  // iterates are made anew at x, in their analysis: older ones make Lanczos
+  // take several times the steps.
   const bool made_here = !preconditioner;
   if (made_here)
     preconditioner = std::make_unique<ShellPreconditioner>(PreconditionerKind::kTimeCoupled, hessian, path);
