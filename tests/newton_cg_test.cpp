@@ -92,6 +92,22 @@ TEST(SteihaugCg, LooseToleranceStopsEarlyWithAResidualBelowIt) {
   EXPECT_LT(s.model, 0.0);
 }
 
+// The absolute tolerance stops CG once ‖g + Hs‖ (Euclidean) is below it,
+// before the relative one would, and not before.
+TEST(SteihaugCg, AbsoluteToleranceStopsAtThatResidualNorm) {
+  const DenseProblem p = dense_problem(positive_spectrum(30), 6);
+  const TrustRegionStep tight = steihaug_cg(p.multiply(), p.precondition(), p.gradient, 1e6, 1e-12, 100);
+  const double enough = 1e-3 * p.gradient.norm();
+  const TrustRegionStep s = steihaug_cg(p.multiply(), p.precondition(), p.gradient, 1e6, 1e-12, 100, enough);
+  EXPECT_EQ(s.stop, CgStop::kResidual);
+  EXPECT_LT(s.iterations, tight.iterations);
+  EXPECT_LE((p.gradient + p.hessian * s.step).norm(), enough);
+  // One iteration fewer had not got there.
+  const TrustRegionStep before = steihaug_cg(p.multiply(), p.precondition(), p.gradient, 1e6, 1e-12, s.iterations - 1);
+  EXPECT_EQ(before.stop, CgStop::kIterationLimit);
+  EXPECT_GT((p.gradient + p.hessian * before.step).norm(), enough);
+}
+
 TEST(SteihaugCg, SmallRegionStopsOnTheBoundary) {
   const DenseProblem p = dense_problem(positive_spectrum(30), 3);
   const double newton_norm = p.m_norm(p.hessian.ldlt().solve(p.gradient));
@@ -280,6 +296,12 @@ TEST(NewtonCgParts, EisenstatWalkerForcing) {
   EXPECT_DOUBLE_EQ(detail::eisenstat_walker_forcing(0.5, 0.1, 0.5), 0.9 * 0.25);      // safeguard on
   EXPECT_DOUBLE_EQ(detail::eisenstat_walker_forcing(0.5, 0.9, 0.5), 0.5);             // capped
   EXPECT_DOUBLE_EQ(detail::eisenstat_walker_forcing(0.01, 1e-4, 0.5), 0.9 * 1e-8);  // the quadratic tail
+}
+
+TEST(NewtonCgParts, CgIterationsPerDigit) {
+  EXPECT_DOUBLE_EQ(detail::cg_iterations_per_digit(12, 1e-4), 3.0);
+  EXPECT_DOUBLE_EQ(detail::cg_iterations_per_digit(3, 0.5), 3.0);  // less than a digit counts as one
+  EXPECT_DOUBLE_EQ(detail::cg_iterations_per_digit(0, 1e-3), 0.0);
 }
 
 // ---------------------------------------------------------------------------

@@ -30,8 +30,18 @@ constexpr double kResolvedDecrease = 1e-12;  // relative to |E|: below, E differ
 constexpr double kStepRoundOff = 1e-15;      // relative to max |x_i|: a smaller step leaves x as it is
 constexpr int kMaxCgIterations = 1000;
 constexpr double kMaxForcing = 0.5;  // CG's relative residual, at most
-// Kept shell factors that needed more CG iterations than this have aged: they are renewed.
-constexpr int kKeptFactorCgIterations = 10;
+// Kept shell factors on which CG needed more iterations than this per digit
+// of its residual reduction have aged: they are renewed (docs/backends.md,
+// "newton-cg").
+constexpr double kKeptFactorCgIterationsPerDigit = 5;
+// The exact model's CG stops once ‖∇E + Hs‖ is this fraction of the gradient
+// tolerance, so that the last system is not solved past what the tolerance
+// needs (Kelley, Solving Nonlinear Equations with Newton's Method, §3.2.3,
+// bounds the forcing term so; the Euclidean residual is tested, since the
+// preconditioned one need not bound it). newton does not use it: on the
+// stiff plate of SolveCascade.ContinuationInEtaClimbsToTheStiffMinimum its
+// line search then stalls above the tolerance.
+constexpr double kOversolveMargin = 0.5;
 
 // Finishes the solve when ‖∇E‖ meets the tolerance or the iteration limit is
 // passed (the messages are the newton backend's); true when it did.
@@ -123,12 +133,14 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
   // Near the minimiser the exact Hessian changes little between iterates, and
   // the shell factors of one precondition the next CG nearly as well: they
   // are kept while the exact phase goes on with interior steps whose CG took
-  // at most kKeptFactorCgIterations (docs/backends.md, "newton-cg").
+  // at most kKeptFactorCgIterationsPerDigit (docs/backends.md, "newton-cg").
   int last_cg_iterations = 0;
+  double last_forcing = kMaxForcing;
   bool last_step_interior = false;
   const auto keeps_factors = [&] {
     return phase.exact() && assembled_exact && preconditioner_valid && preconditioner->factor_count() > 0 &&
-           last_step_interior && last_cg_iterations <= kKeptFactorCgIterations;
+           last_step_interior &&
+           cg_iterations_per_digit(last_cg_iterations, last_forcing) <= kKeptFactorCgIterationsPerDigit;
   };
   double exact_forcing = kMaxForcing;  // Eisenstat–Walker's, updated at every accepted step
   bool exact_before = false;            // the last CG solve was of the exact model
@@ -143,8 +155,10 @@ void minimize_newton_cg(SolveMonitor& monitor, const SolverOptions& options, Eig
     if (phase.exact() && !exact_before) exact_forcing = std::min(exact_forcing, loose);
     exact_before = phase.exact();
     const double forcing = phase.exact() ? exact_forcing : loose;
+    const double enough = phase.exact() ? kOversolveMargin * monitor.tolerance() : 0.0;
     const TrustRegionStep step = monitor.linear_algebra(
-        [&] { return steihaug_cg(multiply, precondition, grad, radius, forcing, kMaxCgIterations); });
+        [&] { return steihaug_cg(multiply, precondition, grad, radius, forcing, kMaxCgIterations, enough); });
+    last_forcing = forcing;
     monitor.count_linear_solve();
     monitor.summary().krylov_iterations += step.iterations;
     return step;

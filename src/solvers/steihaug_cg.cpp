@@ -23,7 +23,8 @@ BoundaryRoots boundary_roots(double ss, double sd, double dd, double radius) {
 }  // namespace
 
 TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondition, const Eigen::VectorXd& gradient,
-                            double radius, double relative_tolerance, int max_iterations) {
+                            double radius, double relative_tolerance, int max_iterations,
+                            double absolute_tolerance) {
   SHELLNEWTON_CHECK(radius > 0 && max_iterations >= 1);
   const Eigen::Index n = gradient.size();
   TrustRegionStep out;
@@ -70,7 +71,7 @@ TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondit
     r += alpha * hd;
     precondition(r, z);
     const double next_rz = r.dot(z);
-    if (!(std::sqrt(std::max(next_rz, 0.0)) > tolerance)) {
+    if (!(std::sqrt(std::max(next_rz, 0.0)) > tolerance) || r.norm() <= absolute_tolerance) {
       out.stop = CgStop::kResidual;
       return out;
     }
@@ -88,6 +89,10 @@ double eisenstat_walker_forcing(double forcing, double reduction, double max_for
   double next = 0.9 * reduction * reduction;
   if (0.9 * forcing * forcing > 0.1) next = std::max(next, 0.9 * forcing * forcing);
   return std::min(max_forcing, next);
+}
+
+double cg_iterations_per_digit(int iterations, double relative_tolerance) {
+  return iterations / std::max(1.0, -std::log10(relative_tolerance));
 }
 
 }  // namespace shellnewton::detail

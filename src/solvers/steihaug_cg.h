@@ -41,13 +41,24 @@ struct TrustRegionStep {
 /// `relative_tolerance` times its value at s = 0. With radius = +∞ this is
 /// plain preconditioned CG for Hs = −g, which on negative curvature stops at
 /// the current iterate (kNegativeCurvature, s = 0 if at the first direction).
+/// It also stops (kResidual) once the Euclidean ‖r‖ <= `absolute_tolerance`:
+/// for the exact Hessian r is ∇E(x + s) to first order, so a solve need not
+/// go past the gradient tolerance of the minimisation.
 TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondition, const Eigen::VectorXd& gradient,
-                            double radius, double relative_tolerance, int max_iterations);
+                            double radius, double relative_tolerance, int max_iterations,
+                            double absolute_tolerance = 0.0);
 
 /// Eisenstat & Walker's forcing term (their choice 2, γ = 0.9, α = 2, with
 /// its safeguard): the relative residual for the next inexact Newton step,
 /// after one with forcing term `forcing` that reduced ‖∇E‖ by the factor
 /// `reduction`; at most `max_forcing`.
 double eisenstat_walker_forcing(double forcing, double reduction, double max_forcing);
+
+/// CG iterations per decimal digit of residual reduction, for a CG that took
+/// `iterations` to the relative tolerance `relative_tolerance` (at least one
+/// digit counted): a measure of the preconditioner's quality, ∝ the root of
+/// the preconditioned condition number, that does not depend on how tightly
+/// the system was solved.
+double cg_iterations_per_digit(int iterations, double relative_tolerance);
 
 }  // namespace shellnewton::detail
