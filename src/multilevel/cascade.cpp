@@ -138,6 +138,16 @@ class Cascade {
     return std::max(paper_tolerance(steps, level.topology.num_vertices), finest * share);
   }
 
+  /// The tolerance of a start (a stage of continuation in η, the two-step
+  /// problems of temporal refinement): the looser of the level's and the
+  /// paper's criterion. A start's error is dominated by what the next solve
+  /// changes anyway (the old shells of a refined path are not the refined
+  /// path's), so solving it to the finest tolerance buys nothing.
+  double start_tolerance(int l, int steps) const {
+    const int vertices = levels_.levels[static_cast<std::size_t>(l)].topology.num_vertices;
+    return std::max(tolerance(l, steps), paper_tolerance(steps, vertices));
+  }
+
   SolverOptions level_options(int l, int steps) const {
     SolverOptions options = options_.base;
     options.backend = level_backend(options_, l);
@@ -202,15 +212,13 @@ class Cascade {
   /// its best iterate.
   void continue_in_eta(int l, LevelSummary& summary, std::vector<Vertices>& shells) {
     const int steps = steps_of(shells);
-    const int vertices = levels_.levels[static_cast<std::size_t>(l)].topology.num_vertices;
-    const double start_tolerance = std::max(tolerance(l, steps), paper_tolerance(steps, vertices));
     summary.start += ", continuation in eta";
     for (double eta = options_.eta_from; eta < material_.eta * (1 - 1e-12) && !stopped_; eta *= 10) {
       if (options_.on_stage) options_.on_stage(stage(CascadeStage::Kind::kEtaContinuation, l, steps, eta));
       Material material = material_;
       material.eta = eta;
       const std::string where = "continuation in eta at eta = " + detail::format(eta);
-      const SolverSummary& solved = solve_path(l, material, start_tolerance, shells, where);
+      const SolverSummary& solved = solve_path(l, material, start_tolerance(l, steps), shells, where);
       summary.eta_continuation.push_back({eta, solved.status, solved.iterations, solved.path_energy,
                                           solved.gradient_norm, solved.timings.total});
       stop_if_out_of_time(l, where);
@@ -223,8 +231,9 @@ class Cascade {
     if (options_.on_stage) options_.on_stage(stage(CascadeStage::Kind::kRefineInTime, l, steps));
     const Level& level = levels_.levels[static_cast<std::size_t>(l)];
     std::vector<SolverSummary> problems;
-    shells = refine_in_time(level.topology, shells, material_, level.fixed_vertices, steps,
-                            level_options(l, steps), &problems);
+    SolverOptions options = level_options(l, steps);
+    options.gradient_tolerance = start_tolerance(l, steps);
+    shells = refine_in_time(level.topology, shells, material_, level.fixed_vertices, steps, options, &problems);
     const std::string where = "temporal refinement to K = " + std::to_string(steps);
     for (const SolverSummary& problem : problems) {
       summary.refinement_iterations += problem.iterations;
