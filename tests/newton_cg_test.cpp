@@ -103,6 +103,7 @@ TEST(SteihaugCg, AbsoluteToleranceStopsAtThatResidualNorm) {
   EXPECT_LT(s.iterations, tight.iterations);
   EXPECT_LE((p.gradient + p.hessian * s.step).norm(), enough);
   // One iteration fewer had not got there.
+  ASSERT_GE(s.iterations, 2);
   const TrustRegionStep before = steihaug_cg(p.multiply(), p.precondition(), p.gradient, 1e6, 1e-12, s.iterations - 1);
   EXPECT_EQ(before.stop, CgStop::kIterationLimit);
   EXPECT_GT((p.gradient + p.hessian * before.step).norm(), enough);
