@@ -238,6 +238,26 @@ TEST(SolveCascade, TwoLevelsDoubleKAndReachTheSingleLevelMinimum) {
   EXPECT_LT(r.per_level[1].iterations, single.iterations) << "the cascade starts the fine solve closer";
 }
 
+// Temporal refinement makes a start: its two-step problems are solved to the
+// looser of the level's tolerance and the paper's criterion, so a tighter
+// final tolerance does not make them work harder (it did when they were
+// solved to the finest tolerance).
+TEST(SolveCascade, TemporalRefinementIsSolvedAsAStart) {
+  const PinnedPlate plate;
+  CascadeOptions loose = tight_cascade_options(plate.scene, 8);
+  loose.base.gradient_tolerance *= 1e3;
+  CascadeOptions tight = tight_cascade_options(plate.scene, 8);
+  const CascadeResult a = solve_cascade(same_mesh_twice(plate.scene), kMaterial, loose);
+  const CascadeResult b = solve_cascade(same_mesh_twice(plate.scene), kMaterial, tight);
+  ASSERT_TRUE(a.summary.converged()) << a.summary.message;
+  ASSERT_TRUE(b.summary.converged()) << b.summary.message;
+  const double paper = 1e-4 * std::sqrt(8.0 * plate.scene.topology.num_vertices);
+  ASSERT_LT(loose.base.gradient_tolerance, paper) << "both finest tolerances below the paper's criterion";
+  EXPECT_GT(b.per_level[1].refinement_iterations, 0);
+  EXPECT_EQ(a.per_level[1].refinement_iterations, b.per_level[1].refinement_iterations);
+  EXPECT_GT(b.per_level[1].iterations, a.per_level[1].iterations) << "the path solve does work harder";
+}
+
 // SolverOptions::warm_start marks the solves that start from a path solved
 // on their mesh: after temporal refinement, or the user's path; not the
 // coarsest level's linear interpolation, nor a bare prolongation.
