@@ -163,7 +163,6 @@ TEST(SharedShellFactors, AutoEstimatesWhereTheShellFactorsShare) {
                         Case{PreconditionerKind::kTimeCoupled, full, false},
                         Case{PreconditionerKind::kDiagonal, full, false}}) {  // no factors: not shared ones
     SCOPED_TRACE(c.budget);
-    const bool estimated = c.estimated;
     SolverOptions o;
     SolverSummary summary;
     detail::SolveMonitor monitor(e, o, summary);
@@ -175,8 +174,8 @@ TEST(SharedShellFactors, AutoEstimatesWhereTheShellFactorsShare) {
     const detail::SecondOrderCheck check = detail::check_second_order(monitor, x);
     EXPECT_TRUE(check.checked) << check.description;
     EXPECT_TRUE(check.minimum) << check.description;
-    EXPECT_EQ(check.estimated, estimated) << check.description;
-    EXPECT_EQ(check.description.find("shared 1 factor") != std::string::npos, estimated) << check.description;
+    EXPECT_EQ(check.estimated, c.estimated) << check.description;
+    EXPECT_EQ(check.description.find("shared 1 factor") != std::string::npos, c.estimated) << check.description;
   }
 }
 

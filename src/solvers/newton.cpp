@@ -29,7 +29,6 @@ constexpr int kMaxBacktracks = 60;
 constexpr double kEnergyRoundOff = 1e-14;  // relative change of E below its round-off
 constexpr int kMaxShiftIncreases = 40;
 constexpr double kRotationShift = 0.1;  // × ‖∇E‖ / r: the rotation modes' scale, where a failed ladder resumes
-constexpr double kMaxForcing = 0.5;   // CG's relative residual on a reused factorisation, at most
 constexpr int kMaxReuseIterations = 20;  // CG iterations on a reused factorisation before a new one pays
 
 // Factorises H + τI for the first τ of the sequence τ₀ = `shift`,

@@ -29,7 +29,6 @@ constexpr double kShrinkRatio = 0.25, kExpandRatio = 0.75;
 constexpr double kResolvedDecrease = 1e-12;  // relative to |E|: below, E differences are mostly round-off
 constexpr double kStepRoundOff = 1e-15;      // relative to max |x_i|: a smaller step leaves x as it is
 constexpr int kMaxCgIterations = 1000;
-constexpr double kMaxForcing = 0.5;  // CG's relative residual, at most
 // Kept shell factors on which CG needed more iterations than this per digit
 // of its residual reduction have aged: they are renewed (docs/backends.md,
 // "newton-cg").

@@ -71,7 +71,8 @@ TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondit
     r += alpha * hd;
     precondition(r, z);
     const double next_rz = r.dot(z);
-    if (!(std::sqrt(std::max(next_rz, 0.0)) > tolerance) || r.norm() <= absolute_tolerance) {
+    const bool small_enough = absolute_tolerance > 0 && r.norm() <= absolute_tolerance;  // a norm only when asked
+    if (!(std::sqrt(std::max(next_rz, 0.0)) > tolerance) || small_enough) {
       out.stop = CgStop::kResidual;
       return out;
     }

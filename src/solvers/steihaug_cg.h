@@ -54,6 +54,9 @@ TrustRegionStep steihaug_cg(const LinearMap& hessian, const LinearMap& precondit
 /// `reduction`; at most `max_forcing`.
 double eisenstat_walker_forcing(double forcing, double reduction, double max_forcing);
 
+/// The loosest relative residual newton's and newton-cg's CG solves are given.
+constexpr double kMaxForcing = 0.5;
+
 /// CG iterations per decimal digit of residual reduction, for a CG that took
 /// `iterations` to the relative tolerance `relative_tolerance` (at least one
 /// digit counted): a measure of the preconditioner's quality, ∝ the root of
