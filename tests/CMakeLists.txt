@@ -50,6 +50,7 @@ shellnewton_test(quasi_newton_slow_test PROPERTIES LABELS slow TIMEOUT 1800)
 shellnewton_test(backend_interface_test)
 shellnewton_test(sparse_ldlt_test)
 shellnewton_test(sparse_cholesky_test)
+target_link_libraries(sparse_cholesky_test PRIVATE OpenMP::OpenMP_CXX)  # the OpenMP setting a factorisation leaves
 shellnewton_test(render_test)
 add_dependencies(render_test shellnewton_cli)
 shellnewton_test(shell_pair_test)

@@ -1,12 +1,14 @@
 // The CHOLMOD wrapper (src/linalg/sparse_cholesky.h): its two half solves
 // compose to the solve and are the factor's (‖L⁻¹Pb‖² = bᵀA⁻¹b), an analysis
 // shared by a second matrix of the same pattern, a matrix that is not
-// positive definite; and SerialBlas (src/solvers/monitor.h), which the shell
-// block factors run under.
+// positive definite, the ordering of vertices' triples, the OpenMP setting
+// a factorisation leaves; and SerialBlas (src/solvers/monitor.h), which the
+// shell block factors run under.
 
 #include <gtest/gtest.h>
 
 #include <dlfcn.h>
+#include <omp.h>
 
 #include <tuple>
 #include <vector>
@@ -83,6 +85,71 @@ TEST(SparseCholesky, EachAnalysisUsesItsOwnOrdering) {
   reused.analyze(a, SparseCholesky::Ordering::kNestedDissection);
   reused.analyze(a);
   EXPECT_EQ(reused.factor_nonzeros(), automatic.factor_nonzeros());
+}
+
+// The grid Laplacian with three unknowns per node, coupled by an SPD 3 × 3
+// block (a mesh's vertices' coordinates), upper triangle.
+SparseMatrix grid_laplacian_of_triples(int n) {
+  const SparseMatrix scalar = grid_laplacian(n, 1.0, 0.01);
+  Eigen::Matrix3d coupling;
+  coupling << 2.0, 0.5, 0.2, 0.5, 1.5, 0.3, 0.2, 0.3, 1.0;
+  std::vector<Eigen::Triplet<double>> entries;
+  for (Eigen::Index j = 0; j < scalar.outerSize(); ++j)
+    for (SparseMatrix::InnerIterator it(scalar, j); it; ++it)
+      for (int c = 0; c < 3; ++c)
+        for (int r = 0; r < 3; ++r)
+          if (3 * it.row() + r <= 3 * j + c) entries.emplace_back(3 * it.row() + r, 3 * j + c, it.value() * coupling(r, c));
+  SparseMatrix upper(3 * scalar.rows(), 3 * scalar.cols());
+  upper.setFromTriplets(entries.begin(), entries.end());
+  upper.makeCompressed();
+  return upper;
+}
+
+TEST(SparseCholesky, VertexOrderingFillsAsMetisDoesAndSolves) {
+  Rng rng(11);
+  const SparseMatrix a = grid_laplacian_of_triples(40);
+  SparseCholesky vertices, unknowns, natural;
+  vertices.analyze(a, SparseCholesky::Ordering::kVertexNestedDissection);
+  unknowns.analyze(a, SparseCholesky::Ordering::kNestedDissection);
+  ASSERT_TRUE(vertices.factorize(a, 0.0));
+  const VectorXd rhs = test_support::random_vector(rng, a.rows(), 1.0);
+  EXPECT_LE(relative_residual(a, 0.0, vertices.solve(rhs), rhs), 1e-12);
+  EXPECT_LE(vertices.factor_nonzeros(), 1.1 * unknowns.factor_nonzeros());
+  // A fill-reducing ordering at all: the natural (banded) ordering fills its
+  // whole profile, the first row of each upper column on.
+  double profile = 0;
+  for (Eigen::Index j = 0; j < a.outerSize(); ++j) profile += static_cast<double>(j - SparseMatrix::InnerIterator(a, j).row() + 1);
+  EXPECT_LT(vertices.factor_nonzeros(), 0.5 * profile);
+  // Not a multiple of 3: METIS on the unknowns.
+  const SparseMatrix odd = grid_laplacian(31, 1.0, 0.01);
+  vertices.analyze(odd, SparseCholesky::Ordering::kVertexNestedDissection);
+  unknowns.analyze(odd, SparseCholesky::Ordering::kNestedDissection);
+  EXPECT_EQ(vertices.factor_nonzeros(), unknowns.factor_nonzeros());
+  EXPECT_TRUE(vertices.factorize(odd, 0.0));
+}
+
+TEST(SparseCholesky, FactorisationLeavesTheOpenMpSettingAsItFoundIt) {
+  const SparseMatrix a = grid_laplacian(30, 1.0, 0.01);
+  const int levels = omp_get_max_active_levels();
+  SparseCholesky serial;
+  serial.analyze(a);
+  ASSERT_TRUE(serial.factorize(a, 0.0));
+  EXPECT_EQ(omp_get_max_active_levels(), levels);
+  // Two at once in a parallel region of ours, as the shell blocks are.
+  SparseCholesky first, second;
+  first.analyze(a);
+  second.analyze_like(first);
+  int factorised = 0;
+#pragma omp parallel num_threads(2) reduction(+ : factorised)
+  factorised += (omp_get_thread_num() == 0 ? first : second).factorize(a, 0.0) ? 1 : 0;
+  EXPECT_EQ(factorised, omp_get_max_threads() > 1 ? 2 : 1);
+  EXPECT_EQ(omp_get_max_active_levels(), levels);
+  // Our own regions still have their threads.
+  int threads = 0;
+#pragma omp parallel num_threads(2)
+#pragma omp single
+  threads = omp_get_num_threads();
+  EXPECT_EQ(threads, std::min(2, omp_get_max_threads()));
 }
 
 TEST(SparseCholesky, ReportsAMatrixThatIsNotPositiveDefinite) {

@@ -479,8 +479,8 @@ INSTANTIATE_TEST_SUITE_P(Backends, SnapThrough, ::testing::ValuesIn(backend_case
 // Stalls and the time limit
 
 // From the minimiser with tolerance 0 nothing decreases E beyond its
-// round-off: every backend stops within the stall window (or its own
-// round-off test stops it first), saying why.
+// round-off: every backend stops within the stall window of its last
+// progress (or its own round-off test stops it first), saying why.
 class Stalls : public ::testing::TestWithParam<BackendCase> {};
 
 TEST_P(Stalls, EndWithinTheStallWindow) {
@@ -495,10 +495,27 @@ TEST_P(Stalls, EndWithinTheStallWindow) {
   o.stall_iterations = 2;
   const SolverSummary summary = solve_and_print(c.label + " at the minimum, tolerance 0", e, o, x);
   EXPECT_TRUE(summary.status == Status::kStalled || summary.status == Status::kLineSearchFailed) << summary.message;
-  EXPECT_LE(summary.iterations, 2 * o.stall_iterations);
-  if (summary.status == Status::kStalled) {
-    EXPECT_NE(summary.message.find("round-off"), std::string::npos) << summary.message;
+  if (summary.status != Status::kStalled) {
+    EXPECT_LE(summary.iterations, 2 * o.stall_iterations);
+    return;
   }
+  EXPECT_NE(summary.message.find("round-off"), std::string::npos) << summary.message;
+  // The rule: the stall ends `stall_iterations` after the last iteration that
+  // made progress, E below its best beyond its round-off or ‖∇E‖ below half
+  // its smallest (at the floor ‖∇E‖ sets such a record only by chance).
+  const std::vector<IterationRecord>& history = summary.history;
+  ASSERT_FALSE(history.empty());
+  int last_progress = 0;
+  double best_energy = history[0].path_energy, best_gradient_norm = history[0].gradient_norm;
+  for (std::size_t i = 1; i < history.size(); ++i) {
+    const IterationRecord& r = history[i];
+    if (r.path_energy < best_energy - 1e-13 * std::abs(best_energy) || r.gradient_norm < 0.5 * best_gradient_norm) {
+      last_progress = r.iteration;
+      best_gradient_norm = std::min(best_gradient_norm, r.gradient_norm);
+    }
+    best_energy = std::min(best_energy, r.path_energy);
+  }
+  EXPECT_EQ(summary.iterations, last_progress + o.stall_iterations);
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, Stalls, ::testing::ValuesIn(backend_cases()),

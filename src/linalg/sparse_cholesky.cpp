@@ -1,14 +1,57 @@
 #include "linalg/sparse_cholesky.h"
 
 #include <cholmod.h>
+#include <omp.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
 #include <cstdio>
+#include <mutex>
+#include <vector>
 
 #include <shellnewton/errors.h>
 #include <string>
 
 namespace shellnewton::detail {
+namespace {
+
+// CHOLMOD 3's supernodal factorisation opens an OpenMP region of 4 threads
+// (CHOLMOD_OMP_NUM_THREADS, compiled in) around each supernode's small
+// assembly loops. On two cores, beside OpenBLAS's own threads, waking them
+// costs more than they save: a shell block of the finger factorises 3 times
+// faster without them (docs/backends.md, "CHOLMOD's OpenMP regions"). So
+// while CHOLMOD factorises outside our parallel regions, no OpenMP region
+// may be active (inside ours, CHOLMOD's are nested and inactive anyway); a
+// count restores the setting after the last of concurrent callers.
+std::mutex serial_regions_mutex;
+int serial_regions_depth = 0;
+int saved_active_levels = 1;
+std::atomic<bool> serial_regions_enabled{true};  // SparseCholesky::set_serial_openmp_regions
+
+class SerialOpenMpRegions {
+ public:
+  SerialOpenMpRegions() : engaged_(serial_regions_enabled && !omp_in_parallel()) {
+    if (!engaged_) return;
+    const std::lock_guard<std::mutex> lock(serial_regions_mutex);
+    if (serial_regions_depth++ == 0) {
+      saved_active_levels = omp_get_max_active_levels();
+      omp_set_max_active_levels(0);
+    }
+  }
+  ~SerialOpenMpRegions() {
+    if (!engaged_) return;
+    const std::lock_guard<std::mutex> lock(serial_regions_mutex);
+    if (--serial_regions_depth == 0) omp_set_max_active_levels(saved_active_levels);
+  }
+  SerialOpenMpRegions(const SerialOpenMpRegions&) = delete;
+  SerialOpenMpRegions& operator=(const SerialOpenMpRegions&) = delete;
+
+ private:
+  bool engaged_;
+};
+
+}  // namespace
 
 struct SparseCholesky::Impl {
   cholmod_common common;
@@ -29,6 +72,47 @@ struct SparseCholesky::Impl {
       common.nmethods = 1;
       common.method[0].ordering = CHOLMOD_METIS;
     }
+    if (ordering == Ordering::kVertexNestedDissection) {
+      common.nmethods = 1;
+      common.method[0].ordering = CHOLMOD_GIVEN;  // then postordered by the elimination tree
+    }
+  }
+  // METIS's ordering of the graph whose nodes are the triples of unknowns
+  // (3v, 3v+1, 3v+2), expanded to the unknowns.
+  std::vector<int> vertex_nested_dissection(const Eigen::SparseMatrix<double>& upper) {
+    const int nodes = static_cast<int>(upper.rows() / 3);
+    std::vector<int> start(nodes + 1, 0), rows, last_seen(nodes, -1);
+    for (int node = 0; node < nodes; ++node) {
+      const std::size_t first = rows.size();
+      for (int column = 3 * node; column < 3 * node + 3; ++column)
+        for (Eigen::SparseMatrix<double>::InnerIterator it(upper, column); it; ++it) {
+          const int row = static_cast<int>(it.row()) / 3;
+          if (last_seen[row] == node) continue;
+          last_seen[row] = node;
+          rows.push_back(row);
+        }
+      std::sort(rows.begin() + static_cast<std::ptrdiff_t>(first), rows.end());
+      start[node + 1] = static_cast<int>(rows.size());
+    }
+    cholmod_sparse graph{};
+    graph.nrow = graph.ncol = static_cast<size_t>(nodes);
+    graph.nzmax = rows.size();
+    graph.p = start.data();
+    graph.i = rows.data();
+    graph.stype = 1;
+    graph.itype = CHOLMOD_INT;
+    graph.xtype = CHOLMOD_PATTERN;
+    graph.dtype = CHOLMOD_DOUBLE;
+    graph.sorted = 1;
+    graph.packed = 1;
+    std::vector<int> node_order(nodes);
+    if (!cholmod_metis(&graph, nullptr, 0, 0, node_order.data(), &common))
+      throw InternalError("METIS could not order the vertex graph (CHOLMOD status " + std::to_string(common.status) +
+                          ")");
+    std::vector<int> order(3 * static_cast<std::size_t>(nodes));
+    for (int k = 0; k < nodes; ++k)
+      for (int c = 0; c < 3; ++c) order[3 * static_cast<std::size_t>(k) + c] = 3 * node_order[k] + c;
+    return order;
   }
   ~Impl() {
     if (factor) cholmod_free_factor(&factor, &common);
@@ -109,10 +193,16 @@ SparseCholesky::~SparseCholesky() = default;
 bool SparseCholesky::analysed() const { return impl_->factor != nullptr; }
 
 void SparseCholesky::analyze(const Eigen::SparseMatrix<double>& upper, Ordering ordering) {
+  if (ordering == Ordering::kVertexNestedDissection && upper.rows() % 3 != 0) ordering = Ordering::kNestedDissection;
   if (impl_->factor) cholmod_free_factor(&impl_->factor, &impl_->common);
   impl_->configure(ordering);
   cholmod_sparse A = Impl::view(upper);
-  impl_->factor = cholmod_analyze(&A, &impl_->common);
+  if (ordering == Ordering::kVertexNestedDissection) {
+    std::vector<int> permutation = impl_->vertex_nested_dissection(upper);
+    impl_->factor = cholmod_analyze_p(&A, permutation.data(), nullptr, 0, &impl_->common);
+  } else {
+    impl_->factor = cholmod_analyze(&A, &impl_->common);
+  }
   if (!impl_->factor || impl_->common.status < CHOLMOD_OK) impl_->fail("analysis", upper.rows());
 }
 
@@ -129,6 +219,7 @@ bool SparseCholesky::factorize(const Eigen::SparseMatrix<double>& upper, double 
   SHELLNEWTON_CHECK(impl_->factor != nullptr);
   cholmod_sparse A = Impl::view(upper);
   double beta[2] = {shift, 0.0};
+  const SerialOpenMpRegions serial;
   cholmod_factorize_p(&A, beta, nullptr, 0, impl_->factor, &impl_->common);
   if (impl_->common.status == CHOLMOD_NOT_POSDEF) return false;
   if (impl_->common.status < CHOLMOD_OK) impl_->fail("factorisation", upper.rows());
@@ -141,6 +232,8 @@ Eigen::VectorXd SparseCholesky::lower_solve(const Eigen::VectorXd& b) { return i
 Eigen::VectorXd SparseCholesky::upper_solve(const Eigen::VectorXd& y) { return impl_->upper_solve(y); }
 Eigen::MatrixXd SparseCholesky::lower_solve(const Eigen::MatrixXd& b) { return impl_->lower_solve(b); }
 Eigen::MatrixXd SparseCholesky::upper_solve(const Eigen::MatrixXd& y) { return impl_->upper_solve(y); }
+
+void SparseCholesky::set_serial_openmp_regions(bool serial) { serial_regions_enabled = serial; }
 
 double SparseCholesky::factor_nonzeros() const { return impl_->common.lnz; }
 double SparseCholesky::flop_count() const { return impl_->common.fl; }

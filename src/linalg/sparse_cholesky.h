@@ -22,6 +22,11 @@ class SparseCholesky {
   enum class Ordering {
     kAutomatic,         ///< CHOLMOD's choice: AMD, or METIS if AMD's fill is large
     kNestedDissection,  ///< METIS
+    /// METIS on the graph of the unknowns' consecutive triples (a vertex's
+    /// coordinates), each triple kept together: a ninth of the edges to
+    /// partition for the fill of METIS on the unknowns (docs/backends.md,
+    /// "The ordering"). kNestedDissection where n is not a multiple of 3.
+    kVertexNestedDissection,
   };
   bool analysed() const;  ///< whether analyze() or analyze_like() has run
   /// Symbolic analysis of `upper`'s pattern (ordering, elimination tree, supernodes).
@@ -41,6 +46,11 @@ class SparseCholesky {
   /// The same for several right-hand sides at once (one pass over the factor).
   Eigen::MatrixXd lower_solve(const Eigen::MatrixXd& b);
   Eigen::MatrixXd upper_solve(const Eigen::MatrixXd& y);
+
+  /// Whether factorize() outside a parallel region runs CHOLMOD's own OpenMP
+  /// regions serially (the default; see sparse_cholesky.cpp), for every
+  /// factor; false leaves them as CHOLMOD was compiled (bench_cholmod compares).
+  static void set_serial_openmp_regions(bool serial);
 
   double factor_nonzeros() const;  ///< nnz(L)
   /// The bytes the numeric factor takes (values and row indices of its

@@ -345,7 +345,7 @@ int KinsolMinimizer::guarded(F&& work) {
 int KinsolMinimizer::factorize_jacobian() {
   const auto factorize_cholesky = [&](double shift) {
     return monitor_.linear_algebra([&] {
-      if (!cholesky_.analysed()) cholesky_.analyze(hessian_);
+      if (!cholesky_.analysed()) cholesky_.analyze(hessian_, SparseCholesky::Ordering::kVertexNestedDissection);
       monitor_.count_factorization();
       return cholesky_.factorize(hessian_, shift);
     });

@@ -112,7 +112,7 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
   // One analysis for both Hessians, which share their pattern.
   const auto analyse_once = [&] {
     if (cholesky.analysed()) return;  // (after a saddle escape the first run's analysis stands)
-    monitor.linear_algebra([&] { cholesky.analyze(hessian); });
+    monitor.linear_algebra([&] { cholesky.analyze(hessian, SparseCholesky::Ordering::kVertexNestedDissection); });
     check_factor_fits(cholesky, options.factor_memory_limit);
   };
   for (int iteration = 1;; ++iteration) {
@@ -193,7 +193,10 @@ void minimize_newton(SolveMonitor& monitor, const SolverOptions& options, Eigen:
       trial_gradient_norm = -1.0;
       if (std::isfinite(trial_energy) && trial_energy < energy && trial_energy <= energy + kArmijo * step * slope) {
         accepted = true;
-      } else if (std::abs(trial_energy - energy) <= kEnergyRoundOff * std::abs(energy)) {
+      } else if (std::abs(trial_energy - energy) <= kEnergyRoundOff * std::abs(energy) ||
+                 (std::isfinite(trial_energy) && -slope * step <= kEnergyRoundOff * std::abs(energy))) {
+        // E did not change beyond its round-off, or the decrease the model
+        // predicts is below it (then E's noise, larger on stiff shells, decides nothing).
         trial_energy = monitor.gradient(trial, trial_grad);
         trial_gradient_norm = trial_grad.norm();
         // Near the minimiser a Newton step reduces ‖∇E‖ quadratically: ask for

@@ -37,9 +37,9 @@ constexpr double kKeptFactorCgIterationsPerDigit = 5;
 // tolerance, so that the last system is not solved past what the tolerance
 // needs (Kelley, Solving Nonlinear Equations with Newton's Method, §3.2.3,
 // bounds the forcing term so; the Euclidean residual is tested, since the
-// preconditioned one need not bound it). newton does not use it: on the
-// stiff plate of SolveCascade.ContinuationInEtaClimbsToTheStiffMinimum its
-// line search then stalls above the tolerance.
+// preconditioned one need not bound it). newton does not use it: its
+// systems are solved on the whole path's factor, where the last few CG
+// iterations cost little (docs/backends.md, newton-cg).
 constexpr double kOversolveMargin = 0.5;
 
 // Finishes the solve when ‖∇E‖ meets the tolerance or the iteration limit is

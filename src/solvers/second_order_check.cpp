@@ -358,7 +358,10 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
     SparseCholesky& cholesky = gauge.dropped > 0 ? gauged_cholesky : monitor.path_cholesky();
     std::string does_not_fit;
     try {
-      if (!cholesky.analysed()) cholesky.analyze(gauged);
+      // Dropped coordinates break the vertices' triples of unknowns.
+      if (!cholesky.analysed())
+        cholesky.analyze(gauged, gauge.dropped > 0 ? SparseCholesky::Ordering::kAutomatic
+                                                   : SparseCholesky::Ordering::kVertexNestedDissection);
       does_not_fit = cholesky.factor_does_not_fit(monitor.options().factor_memory_limit);
     } catch (const InputError& too_large) {  // past CHOLMOD's 32-bit indices, or out of memory
       does_not_fit = too_large.what();
