@@ -1,5 +1,5 @@
 // CHOLMOD's orderings and its OpenMP regions on the finger, behind
-// docs/backends.md ("The ordering", "CHOLMOD's OpenMP regions"): for one
+// docs/backends.md ("CHOLMOD: the ordering and its OpenMP regions"): for one
 // shell's block (the Hessian of the two-step path) and for the whole K = 8
 // path (what newton factorises), both projected Hessians at the linear
 // interpolation, per ordering the analysis's wall time, nnz(L) and flops;

@@ -19,8 +19,9 @@ namespace {
 // CHOLMOD 3's supernodal factorisation opens an OpenMP region of 4 threads
 // (CHOLMOD_OMP_NUM_THREADS, compiled in) around each supernode's small
 // assembly loops. On two cores, beside OpenBLAS's own threads, waking them
-// costs more than they save: a shell block of the finger factorises 3 times
-// faster without them (docs/backends.md, "CHOLMOD's OpenMP regions"). So
+// costs more than they save: a shell block of the finger factorises 2.6 times
+// faster without them (docs/backends.md, "CHOLMOD: the ordering and its
+// OpenMP regions"). So
 // while CHOLMOD factorises outside our parallel regions, no OpenMP region
 // may be active (inside ours, CHOLMOD's are nested and inactive anyway); a
 // count restores the setting after the last of concurrent callers.

@@ -25,7 +25,8 @@ class SparseCholesky {
     /// METIS on the graph of the unknowns' consecutive triples (a vertex's
     /// coordinates), each triple kept together: a ninth of the edges to
     /// partition for the fill of METIS on the unknowns (docs/backends.md,
-    /// "The ordering"). kNestedDissection where n is not a multiple of 3.
+    /// "CHOLMOD: the ordering and its OpenMP regions"). kNestedDissection
+    /// where n is not a multiple of 3.
     kVertexNestedDissection,
   };
   bool analysed() const;  ///< whether analyze() or analyze_like() has run
