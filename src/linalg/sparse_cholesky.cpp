@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
-#include <mutex>
 #include <vector>
 
 #include <shellnewton/errors.h>
@@ -21,35 +20,25 @@ namespace {
 // assembly loops. On two cores, beside OpenBLAS's own threads, waking them
 // costs more than they save: a shell block of the finger factorises 2.6 times
 // faster without them (docs/backends.md, "CHOLMOD: the ordering and its
-// OpenMP regions"). So
-// while CHOLMOD factorises outside our parallel regions, no OpenMP region
-// may be active (inside ours, CHOLMOD's are nested and inactive anyway); a
-// count restores the setting after the last of concurrent callers.
-std::mutex serial_regions_mutex;
-int serial_regions_depth = 0;
-int saved_active_levels = 1;
+// OpenMP regions"). So while CHOLMOD factorises outside our parallel regions,
+// no OpenMP region may be active (inside ours, CHOLMOD's are nested and
+// inactive anyway). OpenMP's max-active-levels belongs to the calling
+// thread's data environment (OpenMP 5.0), so each call sets and restores its own.
 std::atomic<bool> serial_regions_enabled{true};  // SparseCholesky::set_serial_openmp_regions
 
 class SerialOpenMpRegions {
  public:
-  SerialOpenMpRegions() : engaged_(serial_regions_enabled && !omp_in_parallel()) {
-    if (!engaged_) return;
-    const std::lock_guard<std::mutex> lock(serial_regions_mutex);
-    if (serial_regions_depth++ == 0) {
-      saved_active_levels = omp_get_max_active_levels();
-      omp_set_max_active_levels(0);
-    }
+  SerialOpenMpRegions() : saved_(serial_regions_enabled && !omp_in_parallel() ? omp_get_max_active_levels() : -1) {
+    if (saved_ >= 0) omp_set_max_active_levels(0);
   }
   ~SerialOpenMpRegions() {
-    if (!engaged_) return;
-    const std::lock_guard<std::mutex> lock(serial_regions_mutex);
-    if (--serial_regions_depth == 0) omp_set_max_active_levels(saved_active_levels);
+    if (saved_ >= 0) omp_set_max_active_levels(saved_);
   }
   SerialOpenMpRegions(const SerialOpenMpRegions&) = delete;
   SerialOpenMpRegions& operator=(const SerialOpenMpRegions&) = delete;
 
  private:
-  bool engaged_;
+  int saved_;  // the caller's setting, or -1: left alone
 };
 
 }  // namespace
