@@ -108,7 +108,7 @@ SparseMatrix grid_laplacian_of_triples(int n) {
 TEST(SparseCholesky, VertexOrderingFillsAsMetisDoesAndSolves) {
   Rng rng(11);
   const SparseMatrix a = grid_laplacian_of_triples(40);
-  SparseCholesky vertices, unknowns, natural;
+  SparseCholesky vertices, unknowns;
   vertices.analyze(a, SparseCholesky::Ordering::kVertexNestedDissection);
   unknowns.analyze(a, SparseCholesky::Ordering::kNestedDissection);
   ASSERT_TRUE(vertices.factorize(a, 0.0));
