@@ -9,13 +9,12 @@
 //
 //   bench_cholmod [--repeats 9] [--threads 2] [--out bench/results]
 
-#include <algorithm>
 #include <chrono>
+#include <functional>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <shellnewton/path_energy.h>
-#include <shellnewton/shellnewton.h>
 #include <string>
 #include <vector>
 
@@ -32,11 +31,6 @@ double seconds_of(const std::function<void()>& work) {
   const auto start = std::chrono::steady_clock::now();
   work();
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-double median(std::vector<double> values) {
-  std::sort(values.begin(), values.end());
-  return values[values.size() / 2];
 }
 
 const char* name_of(SparseCholesky::Ordering ordering) {
@@ -78,9 +72,9 @@ nlohmann::json measure(const std::string& what, const Eigen::SparseMatrix<double
       for (int r = 0; r < repeats; ++r) times.push_back(seconds_of([&] { fresh.factorize(upper, shift); }));
       const char* regions = serial ? "serial" : "as compiled (4 threads)";
       rows.back()[serial ? "factorization_serial_regions" : "factorization_compiled_regions"] = {
-          {"first_seconds", first}, {"median_seconds", median(times)}, {"seconds", times}};
+          {"first_seconds", first}, {"median_seconds", bench::median(times)}, {"seconds", times}};
       std::printf("%-6s factorisation, CHOLMOD's OpenMP regions %-24s first %.4f s, median of %d %.4f s\n",
-                  what.c_str(), regions, first, repeats, median(times));
+                  what.c_str(), regions, first, repeats, bench::median(times));
     }
     SparseCholesky::set_serial_openmp_regions(true);
   }
@@ -95,13 +89,9 @@ int main(int argc, char** argv) {
                                 {{"data", SHELLNEWTON_DATA_DIR}, {"repeats", "9"}, {"threads", "2"}, {"out", "bench/results"}});
   const int repeats = std::stoi(o["repeats"]), threads = std::stoi(o["threads"]);
   detail::set_blas_threads(threads);
-  const ShellPair finger = load_shell_pair(o["data"] + "/finger/finger0.ply", o["data"] + "/finger/finger1.ply",
-                                           o["data"] + "/finger/finger_fixed.txt");
-  Material material;
-  material.eta = 1e-4;
   nlohmann::json rows = nlohmann::json::array();
   for (const int steps : {2, 8}) {
-    PathEnergy path = finger.path_energy(steps, material);
+    PathEnergy path = bench::fixed_base_finger(o["data"], steps);
     path.set_threads(threads);
     Eigen::SparseMatrix<double> upper;
     path.projected_hessian(path.linear_interpolation(), upper);

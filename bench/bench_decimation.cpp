@@ -69,11 +69,6 @@ Scene load(const std::string& data, const std::string& name) {
   return scene;
 }
 
-double median(std::vector<double> values) {
-  std::sort(values.begin(), values.end());
-  return values[values.size() / 2];
-}
-
 nlohmann::json timing(const Scene& scene, int levels, int repeats) {
   DecimationOptions options;
   options.levels = levels;
@@ -89,12 +84,12 @@ nlohmann::json timing(const Scene& scene, int levels, int repeats) {
     for (int l = 0; l < hierarchy.num_levels(); ++l) sizes.push_back(hierarchy.level(l).topology.num_vertices);
   }
   std::printf("timing %-7s levels %d: median %.3f s wall, %.3f s CPU; vertices", scene.name.c_str(), levels,
-              median(wall), median(cpu));
+              bench::median(wall), bench::median(cpu));
   for (int n : sizes) std::printf(" %d", n);
   std::printf("\n");
   std::fflush(stdout);
   return {{"scene", scene.name}, {"levels_asked", levels}, {"levels", sizes.size()}, {"vertices", sizes},
-          {"median_wall_seconds", median(wall)}, {"median_cpu_seconds", median(cpu)}, {"wall_seconds", wall},
+          {"median_wall_seconds", bench::median(wall)}, {"median_cpu_seconds", bench::median(cpu)}, {"wall_seconds", wall},
           {"cpu_seconds", cpu}, {"fixed", scene.fixed.size()}};
 }
 

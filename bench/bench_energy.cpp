@@ -30,11 +30,6 @@ struct Timing {
   double wall = 0.0, cpu = 0.0;
 };
 
-double median(std::vector<double> t) {
-  std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
-  return t[t.size() / 2];
-}
-
 Timing median_seconds(int repeats, const std::function<void()>& work) {
   std::vector<double> wall, cpu;
   for (int r = 0; r < repeats; ++r) {
@@ -44,7 +39,7 @@ Timing median_seconds(int repeats, const std::function<void()>& work) {
     cpu.push_back(static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC);
     wall.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   }
-  return {median(wall), median(cpu)};
+  return {shellnewton::bench::median(wall), shellnewton::bench::median(cpu)};
 }
 
 }  // namespace

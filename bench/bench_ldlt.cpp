@@ -42,11 +42,6 @@ double seconds(const std::function<void()>& work) {
   return static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC;
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
-
 double relative_residual(const Eigen::SparseMatrix<double>& upper, const Eigen::VectorXd& x, const Eigen::VectorXd& b) {
   return (upper.selfadjointView<Eigen::Upper>() * x - b).norm() / b.norm();
 }
@@ -100,7 +95,7 @@ int main(int argc, char** argv) {
       times.push_back(seconds([&] { positive_definite = cholesky.factorize(upper, shift); }));
     std::printf("cholmod LLT, shift %.3g: analysis %.2f s, factorisation %.2f s (median of %d), %s, nnz(L) %.3g, "
                 "%.3g Gflop\n",
-                shift, cholmod_analysis, median(times), repeats,
+                shift, cholmod_analysis, bench::median(times), repeats,
                 positive_definite ? "positive definite" : "not positive definite", cholesky.factor_nonzeros(),
                 1e-9 * cholesky.flop_count());
     nlohmann::json run = {{"method", "cholmod"}, {"shift", shift}, {"analysis_seconds", cholmod_analysis},
@@ -116,14 +111,14 @@ int main(int argc, char** argv) {
         solves.push_back(seconds([&] { out = cholesky.solve(b); }));
         products.push_back(seconds([&] { out = upper.selfadjointView<Eigen::Upper>() * b; }));
       }
-      const double iteration = median(solves) + median(products);
+      const double iteration = bench::median(solves) + bench::median(products);
       const double iteration_flops = 4.0 * (cholesky.factor_nonzeros() + static_cast<double>(upper.nonZeros()));
-      const double slowdown = (cholesky.flop_count() / median(times)) / (iteration_flops / iteration);
+      const double slowdown = (cholesky.flop_count() / bench::median(times)) / (iteration_flops / iteration);
       std::printf("  CG iteration on this factor: solve %.4f s + product with H %.4f s; a factorisation costs %.1f "
                   "iterations; flop rate of the factorisation / of an iteration %.2f\n",
-                  median(solves), median(products), median(times) / iteration, slowdown);
-      run["solve_seconds"] = median(solves);
-      run["product_seconds"] = median(products);
+                  bench::median(solves), bench::median(products), bench::median(times) / iteration, slowdown);
+      run["solve_seconds"] = bench::median(solves);
+      run["product_seconds"] = bench::median(products);
       run["flop_rate_ratio"] = slowdown;
     }
     runs.push_back(run);
@@ -148,7 +143,7 @@ int main(int argc, char** argv) {
       const Eigen::SparseMatrix<double> shifted = upper + shift * identity(upper.rows());
       std::printf("mumps %-6s, shift %.3g: analysis %.2f s, factorisation %.2f s (median of %d), solve %.3f s, "
                   "%d negative pivots, %d delayed, residual %.1e, backward error %.1e, nnz(L) %.3g, %.3g Gflop\n",
-                  name.c_str(), shift, analysis, median(times), repeats, solve, ldlt.negative_pivots(),
+                  name.c_str(), shift, analysis, bench::median(times), repeats, solve, ldlt.negative_pivots(),
                   ldlt.delayed_pivots(), relative_residual(shifted, solution, b), backward_error(shifted, solution, b),
                   ldlt.factor_nonzeros(), 1e-9 * ldlt.flop_count());
       runs.push_back({{"method", "mumps " + name}, {"shift", shift}, {"analysis_seconds", analysis},
@@ -164,7 +159,7 @@ int main(int argc, char** argv) {
   csv << "method,shift,analysis_seconds,median_factorization_seconds,negative_pivots,flops\n";
   for (const nlohmann::json& r : runs)
     csv << r["method"].get<std::string>() << ',' << r["shift"] << ',' << r["analysis_seconds"] << ','
-        << median(r["factorization_seconds"].get<std::vector<double>>()) << ',' << r.value("negative_pivots", -1) << ','
+        << bench::median(r["factorization_seconds"].get<std::vector<double>>()) << ',' << r.value("negative_pivots", -1) << ','
         << r.value("flops", 0.0) << '\n';
   std::printf("wrote %s/bench_ldlt.json and bench_ldlt.csv\n", given["out"].c_str());
 }

@@ -1,6 +1,7 @@
 #pragma once
 // Command-line options of the benchmarks: "--name value" pairs over defaults.
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -107,6 +108,12 @@ inline std::vector<std::string> split(const std::string& list) {
   for (std::string item; std::getline(in, item, ',');)
     if (!item.empty()) items.push_back(item);
   return items;
+}
+
+/// The median of `values` (the upper one of an even count).
+inline double median(std::vector<double> values) {
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2), values.end());
+  return values[values.size() / 2];
 }
 
 /// The path energy of a bundled scene: meshes and fixed-vertex file relative to `data`.
