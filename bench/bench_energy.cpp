@@ -1,5 +1,7 @@
-// Benchmark of the path energy, its gradient and its Hessian assembly on the
-// finger (paper eq. 11; docs/model.md): K = 8, η = 1e-4,
+// Benchmark of the path energy, its gradient and its Hessian assembly (exact,
+// and projected per element onto semidefinite matrices, as newton-cg's
+// preconditioner and newton far from the minimiser use it) on the finger
+// (paper eq. 11; docs/model.md): K = 8, η = 1e-4,
 // linear interpolation finger0 → finger1, with 1 and 2 threads, with and
 // without the fixed base: medians of the wall and CPU time. Prints a table
 // and writes JSON and CSV.
@@ -58,9 +60,10 @@ int main(int argc, char** argv) {
 
   nlohmann::json results = nlohmann::json::array();
   std::ofstream csv(out + "/bench_energy.csv");
-  csv << "scene,threads,unknowns,hessian_nnz_upper,energy_s,gradient_s,hessian_s,energy_cpu_s,gradient_cpu_s,hessian_cpu_s\n";
-  std::printf("%-12s %7s %9s %12s %11s %11s %11s\n", "finger K=8", "threads", "unknowns", "nnz(upper)", "E [ms]",
-              "grad [ms]", "Hess [ms]");
+  csv << "scene,threads,unknowns,hessian_nnz_upper,energy_s,gradient_s,hessian_s,projected_hessian_s,energy_cpu_s,"
+         "gradient_cpu_s,hessian_cpu_s,projected_hessian_cpu_s\n";
+  std::printf("%-12s %7s %9s %12s %11s %11s %11s %11s\n", "finger K=8", "threads", "unknowns", "nnz(upper)",
+              "E [ms]", "grad [ms]", "Hess [ms]", "proj. [ms]");
   for (const bool fixed_base : {false, true}) {
     PathEnergy path(topology, a.vertices, b.vertices, steps, material, fixed_base ? base : std::vector<int>{});
     const Eigen::VectorXd x = path.linear_interpolation();
@@ -72,12 +75,14 @@ int main(int argc, char** argv) {
       const Timing t_energy = median_seconds(repeats, [&] { path.energy(x); });
       const Timing t_gradient = median_seconds(repeats, [&] { path.gradient(x, grad); });
       const Timing t_hessian = median_seconds(repeats, [&] { path.hessian(x, hessian); });
+      const Timing t_projected = median_seconds(repeats, [&] { path.projected_hessian(x, hessian); });
       const std::string scene = fixed_base ? "fixed base" : "all free";
-      std::printf("%-12s %7d %9ld %12ld %11.2f %11.2f %11.2f\n", scene.c_str(), threads, long(x.size()),
-                  long(hessian.nonZeros()), 1e3 * t_energy.wall, 1e3 * t_gradient.wall, 1e3 * t_hessian.wall);
+      std::printf("%-12s %7d %9ld %12ld %11.2f %11.2f %11.2f %11.2f\n", scene.c_str(), threads, long(x.size()),
+                  long(hessian.nonZeros()), 1e3 * t_energy.wall, 1e3 * t_gradient.wall, 1e3 * t_hessian.wall,
+                  1e3 * t_projected.wall);
       csv << scene << ',' << threads << ',' << x.size() << ',' << hessian.nonZeros() << ',' << t_energy.wall << ','
-          << t_gradient.wall << ',' << t_hessian.wall << ',' << t_energy.cpu << ',' << t_gradient.cpu << ','
-          << t_hessian.cpu << '\n';
+          << t_gradient.wall << ',' << t_hessian.wall << ',' << t_projected.wall << ',' << t_energy.cpu << ','
+          << t_gradient.cpu << ',' << t_hessian.cpu << ',' << t_projected.cpu << '\n';
       results.push_back({{"scene", scene},
                          {"threads", threads},
                          {"unknowns", x.size()},
@@ -86,9 +91,11 @@ int main(int argc, char** argv) {
                          {"energy_seconds", t_energy.wall},
                          {"gradient_seconds", t_gradient.wall},
                          {"hessian_seconds", t_hessian.wall},
+                         {"projected_hessian_seconds", t_projected.wall},
                          {"energy_cpu_seconds", t_energy.cpu},
                          {"gradient_cpu_seconds", t_gradient.cpu},
                          {"hessian_cpu_seconds", t_hessian.cpu},
+                         {"projected_hessian_cpu_seconds", t_projected.cpu},
                          {"repeats", repeats}});
     }
   }

@@ -1,6 +1,6 @@
 #!/usr/bin/python3
-"""Chart of bench_energy.json: time of E, grad E and the Hessian assembly on the
-finger (K = 8), per thread count, against the speed targets on 2 threads
+"""Chart of bench_energy.json: time of E, grad E and the Hessian assembly (exact
+and projected) on the finger (K = 8), per thread count, against the speed targets on 2 threads
 (grad E 20 ms, Hessian 100 ms).
 
     /usr/bin/python3 bench/plot_energy.py RESULTS_DIR
@@ -15,10 +15,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 folder = sys.argv[1] if len(sys.argv) > 1 else "."
 rows = json.load(open(f"{folder}/bench_energy.json"))
-fig, axes = plt.subplots(1, 3, figsize=(11, 3.6))
+fig, axes = plt.subplots(1, 4, figsize=(14, 3.6))
 for ax, (key, title, target) in zip(
     axes,
-    [("energy_seconds", "E", None), ("gradient_seconds", "∇E", 0.020), ("hessian_seconds", "Hessian", 0.100)],
+    [
+        ("energy_seconds", "E", None),
+        ("gradient_seconds", "∇E", 0.020),
+        ("hessian_seconds", "Hessian", 0.100),
+        ("projected_hessian_seconds", "projected Hessian", None),
+    ],
 ):
     labels = [f"{r['scene']}\n{r['threads']} thr" for r in rows]
     ax.bar(range(len(rows)), [1e3 * r[key] for r in rows], color=["#4c72b0" if r["threads"] == 1 else "#dd8452" for r in rows])

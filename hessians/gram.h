@@ -5,6 +5,8 @@
 /// the triangle's 9 coordinates. They are the invariants both kernels use for
 /// the undeformed triangle (and the membrane also for the deformed one).
 
+#include <cmath>
+
 #include "stencil.h"
 
 namespace shellnewton::kernels {
@@ -44,6 +46,31 @@ struct Gram {
     const Vec3 cu(-1, 1, 0), cv(-1, 0, 1);  // u and v as combinations of p0, p1, p2
     return 2.0 * w[0] * cu * cu.transpose() + w[1] * (cu * cv.transpose() + cv * cu.transpose()) +
            2.0 * w[2] * cv * cv.transpose();
+  }
+
+  /// vertex_weights(w) projected onto the semidefinite matrices (the nearest
+  /// in the Frobenius norm; itself, bit for bit, when it is semidefinite). V
+  /// vanishes on (1, 1, 1): in an orthonormal basis Q of the plane normal to
+  /// it V = Q B Qᵀ with a 2 by 2 B, whose projection has a closed form, so no
+  /// iterative eigensolver is needed.
+  static Mat3 projected_vertex_weights(const Vec3& w) {
+    // Q = [(−1, 1, 0)/√2, (−1, −1, 2)/√6]; u = √2 q₁, v = q₁/√2 + (3/√6) q₂, so with
+    // R = [[√2, 1/√2], [0, 3/√6]] and the weights' 2 by 2 form F, B = R F Rᵀ.
+    const double r00 = std::sqrt(2.0), r01 = std::sqrt(0.5), r11 = 3.0 / std::sqrt(6.0);
+    const double f00 = 2.0 * w[0], f01 = w[1], f11 = 2.0 * w[2];
+    const double b00 = r00 * r00 * f00 + 2.0 * r00 * r01 * f01 + r01 * r01 * f11;
+    const double b01 = r11 * (r00 * f01 + r01 * f11), b11 = r11 * r11 * f11;
+    const double half_trace = 0.5 * (b00 + b11), radius = std::hypot(0.5 * (b00 - b11), b01);
+    const double low = half_trace - radius, high = half_trace + radius;
+    if (low >= 0.0) return vertex_weights(w);
+    if (high <= 0.0) return Mat3::Zero();
+    // One positive eigenvalue: B₊ = high v vᵀ = high (B − low I) / (high − low).
+    const double scale = high / (high - low);
+    Eigen::Matrix2d positive;
+    positive << scale * (b00 - low), scale * b01, scale * b01, scale * (b11 - low);
+    Eigen::Matrix<double, 3, 2> q;
+    q << -std::sqrt(0.5), -1.0 / std::sqrt(6.0), std::sqrt(0.5), -1.0 / std::sqrt(6.0), 0.0, 2.0 / std::sqrt(6.0);
+    return q * positive * q.transpose();
   }
 };
 

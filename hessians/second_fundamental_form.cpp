@@ -62,18 +62,32 @@ Mat3 times_cross(const Mat3& M, const Vec3& e) {
 struct TriangleNormal {
   std::array<int, 3> slots{0, 1, 2};
   Vec3 n = Vec3::Zero();
-  double length = 0.0;     // |z| = twice the area
-  std::array<Vec3, 3> e;   // ∂z/∂q = [e]× on the three slots
-  std::array<Mat3, 3> dn;  // ∂n/∂q = (I − n nᵀ) [e]× / |z| = ([e]× − n (n × e)ᵀ) / |z|
+  double length = 0.0;    // |z| = twice the area
+  std::array<Vec3, 3> e;  // ∂z/∂q = [e]× on the three slots
 
   TriangleNormal() = default;
-  TriangleNormal(const Vec<18>& q, int a, int b, int c, bool derivatives) : slots{a, b, c} {
+  TriangleNormal(const Vec<18>& q, int a, int b, int c) : slots{a, b, c} {
     const Vec3 pa = q.segment<3>(3 * a), pb = q.segment<3>(3 * b), pc = q.segment<3>(3 * c);
     const Vec3 z = (pb - pa).cross(pc - pa);
     length = z.norm();
     n = z / length;
-    if (!derivatives) return;
     e = {pc - pb, pa - pc, pb - pa};
+  }
+
+  // Row `row` of J += wᵀ ∂n/∂q. With ∂n/∂q = (I − n nᵀ) [e]× / |z| on each slot,
+  // wᵀ ∂n/∂q_k = (w⊥ × e_k)ᵀ / |z|, w⊥ = w − (w·n) n: no 3 by 3 matrix is needed.
+  void add_contraction(const Vec3& w, int row, Mat<3, 18>& J) const {
+    const Vec3 w_perp = (w - w.dot(n) * n) / length;
+    for (int k = 0; k < 3; ++k) J.block<1, 3>(row, 3 * slots[k]) += w_perp.cross(e[k]).transpose();
+  }
+};
+
+// A triangle normal with its derivative, for Hessians.
+struct DifferentiatedNormal : TriangleNormal {
+  std::array<Mat3, 3> dn;  // ∂n/∂q = (I − n nᵀ) [e]× / |z| = ([e]× − n (n × e)ᵀ) / |z|
+
+  DifferentiatedNormal() = default;
+  DifferentiatedNormal(const Vec<18>& q, int a, int b, int c) : TriangleNormal(q, a, b, c) {
     for (int k = 0; k < 3; ++k) dn[k] = (cross_matrix(e[k]) - n * n.cross(e[k]).transpose()) / length;
   }
 
@@ -95,33 +109,31 @@ struct TriangleNormal {
   }
 };
 
-// Edge normal N_i: the normalised sum of the face's and the neighbour's unit normals.
+// Edge normals N_i, the normalised sums of the face's and the neighbour's unit
+// normals, with their derivatives ∂N_i/∂q, for the Hessian.
 struct EdgeNormals {
-  TriangleNormal face;
-  std::array<TriangleNormal, 3> neighbor;  // the neighbour across edge i traverses it from slot i+2 to i+1
+  DifferentiatedNormal face;
+  std::array<DifferentiatedNormal, 3> neighbor;  // the neighbour across edge i traverses it from slot i+2 to i+1
   NeighborMask mask;
   std::array<Vec3, 3> N;
   std::array<double, 3> length;  // |n + n'_i|
   std::array<SlotBlocks, 3> dN;  // nonzero on slots 0, 1, 2 and 3 + i
   std::array<SlotBlocks, 3> dm;  // ∂(n + n'_i)/∂q
 
-  EdgeNormals(const Vec<18>& q, const NeighborMask& m, bool derivatives) : face(q, 0, 1, 2, derivatives), mask(m) {
+  EdgeNormals(const Vec<18>& q, const NeighborMask& m) : face(q, 0, 1, 2), mask(m) {
     for (int i = 0; i < 3; ++i) {
-      if (derivatives) {
-        dm[i].fill(Mat3::Zero());
-        face.add_jacobian(dm[i]);
-      }
+      dm[i].fill(Mat3::Zero());
+      face.add_jacobian(dm[i]);
       if (!mask.present[i]) {
         N[i] = face.n;
         length[i] = 1.0;
-        if (derivatives) dN[i] = dm[i];
+        dN[i] = dm[i];
         continue;
       }
-      neighbor[i] = TriangleNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i, derivatives);
+      neighbor[i] = DifferentiatedNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i);
       const Vec3 sum = face.n + neighbor[i].n;
       length[i] = sum.norm();
       N[i] = sum / length[i];
-      if (!derivatives) continue;
       neighbor[i].add_jacobian(dm[i]);
       const Mat3 projection = (Mat3::Identity() - N[i] * N[i].transpose()) / length[i];
       for (int t : {0, 1, 2, 3 + i}) dN[i][t].noalias() = projection * dm[i][t];
@@ -155,17 +167,43 @@ Vec3 edge_vector(const Vec<18>& q, int k) {
 }  // namespace
 
 Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 18>* jacobian) {
-  const EdgeNormals normals(q, mask, jacobian != nullptr);
+  // The Jacobian contracts each normal's derivative with a weight vector
+  // (TriangleNormal::add_contraction) instead of forming ∂N_i/∂q as
+  // EdgeNormals does for the Hessian: a third of the work.
+  const TriangleNormal face(q, 0, 1, 2);
+  std::array<TriangleNormal, 3> neighbor;
+  std::array<Vec3, 3> N;
+  std::array<double, 3> length;  // |n + n'_i|
+  for (int i = 0; i < 3; ++i) {
+    if (!mask.present[i]) {
+      N[i] = face.n;
+      continue;
+    }
+    neighbor[i] = TriangleNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i);
+    const Vec3 sum = face.n + neighbor[i].n;
+    length[i] = sum.norm();
+    N[i] = sum / length[i];
+  }
   Vec3 ii;
   if (jacobian) jacobian->setZero();
   for (int k = 0; k < 3; ++k) {
     const int i = (k + 1) % 3, j = (k + 2) % 3;
     const Vec3 e = edge_vector(q, k);
-    const Vec3 dN = normals.N[i] - normals.N[j];
+    const Vec3 dN = N[i] - N[j];
     ii[k] = 2.0 * dN.dot(e);
     if (!jacobian) continue;
-    for (int t = 0; t < 6; ++t)
-      jacobian->block<1, 3>(k, 3 * t).noalias() = 2.0 * e.transpose() * (normals.dN[i][t] - normals.dN[j][t]);
+    // 2 eᵀ ∂N_l/∂q = wᵀ ∂(n + n'_l)/∂q with w = 2 (I − N_l N_lᵀ) e / |n + n'_l| (N_l = n: w = 2e).
+    Vec3 face_weight = Vec3::Zero();
+    for (const auto& [l, sign] : {std::pair{i, 2.0}, std::pair{j, -2.0}}) {
+      if (!mask.present[l]) {
+        face_weight += sign * e;
+        continue;
+      }
+      const Vec3 w = sign * (e - e.dot(N[l]) * N[l]) / length[l];
+      neighbor[l].add_contraction(w, k, *jacobian);
+      face_weight += w;
+    }
+    face.add_contraction(face_weight, k, *jacobian);
     jacobian->block<1, 3>(k, 3 * j) += 2.0 * dN.transpose();  // ∂e_k/∂q_{k+2} = I
     jacobian->block<1, 3>(k, 3 * i) -= 2.0 * dN.transpose();  // ∂e_k/∂q_{k+1} = −I
   }
@@ -173,16 +211,16 @@ Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 
 }
 
 double min_edge_normal_sum(const Vec<18>& q, const NeighborMask& mask) {
-  const TriangleNormal face(q, 0, 1, 2, false);
+  const TriangleNormal face(q, 0, 1, 2);
   double smallest = 2.0;
   for (int i = 0; i < 3; ++i)
     if (mask.present[i])
-      smallest = std::min(smallest, (face.n + TriangleNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i, false).n).norm());
+      smallest = std::min(smallest, (face.n + TriangleNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i).n).norm());
   return smallest;
 }
 
 Mat<18, 18> second_fundamental_form_hessian_upper(const Vec<18>& q, const NeighborMask& mask, const Vec3& alpha) {
-  const EdgeNormals normals(q, mask, true);
+  const EdgeNormals normals(q, mask);
   // Σ_k α_k II_k = Σ_i N_i · w_i with w_i = 2 (α_{i−1} e_{i−1} − α_{i+1} e_{i+1}).
   std::array<Vec3, 3> w;
   Mat<18, 18> H = Mat<18, 18>::Zero();

@@ -1,5 +1,6 @@
 // The semidefinite Hessian approximation PathEnergy::projected_hessian and
-// its building block kernels::psd_projection (hessians/psd_projection.h):
+// its building blocks kernels::psd_projection (hessians/psd_projection.h) and
+// the closed form for the Gram entries' curvature (hessians/gram.h):
 // the projection is the nearest semidefinite matrix and leaves semidefinite
 // ones alone; the projected path Hessian is semidefinite on real meshes where
 // the exact one is not, keeps the exact pattern, value and gradient, keeps
@@ -15,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "gram.h"
 #include "psd_projection.h"
 #include "solver_support.h"
 
@@ -65,6 +67,34 @@ TEST(PsdProjection, ZeroesTheNegativeEigenvaluesOfIndefiniteMatrices) {
     EXPECT_NEAR((p - m).norm(), eigenvalues.cwiseMin(0.0).norm(), 1e-13 * scale);
     EXPECT_LE((p * m - m * p).norm(), 1e-13 * scale * scale);
   }
+}
+
+// The Gram entries' curvature V(w) (gram.h): its closed-form projection is the
+// eigen-decomposition's, for weights of either sign (V definite, semidefinite
+// of rank 1 or 2, indefinite, negative), and V itself when V is semidefinite.
+TEST(PsdProjection, ClosedFormForTheGramCurvatureMatchesTheEigenDecomposition) {
+  Rng rng(7);
+  int indefinite = 0, semidefinite = 0, negative = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Vec3 w = trial == 0 ? Vec3(1, 0, 0) : trial == 1 ? Vec3(-1, 0, 0) : random_vector<3>(rng, 1.0);
+    const Mat3 v = kernels::Gram::vertex_weights(w), expected = kernels::psd_projection(v);
+    const Mat3 projected = kernels::Gram::projected_vertex_weights(w);
+    EXPECT_LE((projected - expected).norm(), 1e-14 * v.norm()) << w.transpose();
+    const Eigen::Vector3d eigenvalues = Eigen::SelfAdjointEigenSolver<Mat3>(v).eigenvalues();
+    const double scale = v.norm();
+    if (eigenvalues[0] >= -1e-14 * scale) {
+      ++semidefinite;
+      EXPECT_LE((projected - v).norm(), 1e-14 * scale);
+    } else if (eigenvalues[2] <= 1e-14 * scale) {
+      ++negative;
+      EXPECT_LE(projected.norm(), 1e-14 * scale);
+    } else {
+      ++indefinite;
+    }
+  }
+  EXPECT_GT(indefinite, 0);
+  EXPECT_GT(semidefinite, 0);
+  EXPECT_GT(negative, 0);
 }
 
 // ---------------------------------------------------------------------------

@@ -212,9 +212,8 @@ void PathEnergy::Impl::element(int k, int f, Order order, const DerivativeTarget
   const Mat3 Hug = K * Wm.hessian.topRightCorner<3, 3>(), Hgg = K * Wm.hessian.bottomRightCorner<3, 3>();
   const Mat3 Hud = K_eta * Wb.hessian.topRightCorner<3, 3>(), Hdd = K_eta * Wb.hessian.bottomRightCorner<3, 3>();
   // The Gram entries are quadratic: their curvature weighted by ∂E/∂ḡ, ∂E/∂g.
-  std::array<Mat3, 2> curvature = {kernels::Gram::vertex_weights(w_u), kernels::Gram::vertex_weights(w_g)};
-  if (projected)
-    for (Mat3& weights : curvature) weights = kernels::psd_projection(weights);
+  const auto vertex_weights = projected ? kernels::Gram::projected_vertex_weights : kernels::Gram::vertex_weights;
+  const std::array<Mat3, 2> curvature = {vertex_weights(w_u), vertex_weights(w_g)};
   // Transposed Jacobians, one side's row vertices each: ∂Δ/∂q (all slots), ∂ḡ/∂q and ∂g/∂q (face slots).
   // Their rows are padded with zeros to a multiple of 4, so that the products use full AVX packets.
   std::array<Mat<20, 3>, 2> JD;
