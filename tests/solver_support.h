@@ -268,7 +268,11 @@ inline ::testing::AssertionResult counts_consistent(const SolverSummary& s, int 
     case Backend::kKinsol:
       max_step = 1.0 + 1e-9;
       count("Hessians", s.hessian_evaluations, n, 2 * n + 1);
-      count("Newton systems", s.linear_solves, n, n);
+      {
+        // A restart (kinsol.cpp, at most one) solved a system in the iteration whose line search failed.
+        const long restarts = s.message.find("started again") != std::string::npos ? 1 : 0;
+        count("Newton systems", s.linear_solves, n, n + restarts);
+      }
       if (variant == KinsolLinearSolver::kDirect) {
         count("factorisations", s.factorizations, n, kAny);
         count("Krylov iterations", s.krylov_iterations, 0, 0);

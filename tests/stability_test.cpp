@@ -253,6 +253,30 @@ TEST_P(SecondOrderCheck, TheEstimateFindsNegativeCurvature) {
   EXPECT_NE(summary.message.find("negative curvature"), std::string::npos) << summary.message;
 }
 
+// Lanczos's residual test proves only that a Ritz value is near some
+// eigenvalue. On a spectrum spread over 12 decades the lowest Ritz value has
+// a small residual, relative to the spread, long before the one negative
+// eigenvalue emerges at the bottom: told that one is there (accept_below = 0,
+// as the check does after an LDLᵀ with negative pivots), Lanczos goes on
+// until a negative Ritz value emerges: its vector a direction of negative
+// curvature, its value an upper bound of the lowest eigenvalue.
+TEST(LowestEigenpair, GoesOnToNegativeCurvatureWhereTheInertiaSaysThereIsSome) {
+  constexpr int kSize = 120;
+  VectorXd spectrum(kSize);
+  spectrum[0] = -1.0;
+  for (int i = 1; i < kSize; ++i) spectrum[i] = std::pow(10.0, 12.0 * (i - 1) / (kSize - 2));
+  const auto multiply = [&](const VectorXd& in, VectorXd& out) { out = spectrum.cwiseProduct(in); };
+  const auto identity = [](VectorXd&) {};
+  const detail::Eigenpair plain = detail::lowest_eigenpair(multiply, identity, kSize, kSize, 1e-8);
+  const detail::Eigenpair told = detail::lowest_eigenpair(multiply, identity, kSize, kSize, 1e-8, 0.0);
+  std::printf("lowest Ritz value: %.6e after %d iterations; told of a negative one: %.12f after %d\n", plain.value,
+              plain.iterations, told.value, told.iterations);
+  EXPECT_GT(plain.value, 0.0);  // the trap
+  EXPECT_LT(told.value, 0.0);
+  EXPECT_GE(told.value, -1.0 - 1e-12);
+  EXPECT_NEAR(told.vector.dot(spectrum.cwiseProduct(told.vector)), told.value, 1e-9 * spectrum.maxCoeff());
+}
+
 INSTANTIATE_TEST_SUITE_P(Shells, SecondOrderCheck,
                          ::testing::Values(SaddleCase{"rim_fixed", rim(), 0}, SaddleCase{"two_fixed", {7, 13}, 1},
                                            SaddleCase{"one_fixed", {0}, 3}, SaddleCase{"none_fixed", {}, 6},

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <random>
 #include <shellnewton/errors.h>
@@ -109,7 +110,7 @@ RitzPair lowest_ritz_pair(const std::vector<double>& alpha, const std::vector<do
 
 Eigenpair lowest_eigenpair(const std::function<void(const Eigen::VectorXd&, Eigen::VectorXd&)>& multiply,
                            const std::function<void(Eigen::VectorXd&)>& project, Eigen::Index size,
-                           int max_iterations, double tolerance) {
+                           int max_iterations, double tolerance, double accept_below) {
   const int steps = static_cast<int>(std::min<Eigen::Index>(max_iterations, size));
   Eigen::MatrixXd basis(size, steps);
   std::vector<double> alpha, beta;
@@ -136,7 +137,8 @@ Eigenpair lowest_eigenpair(const std::function<void(const Eigen::VectorXd&, Eige
     pair.value = lowest.value;
     pair.residual = lowest.residual;
     ritz = lowest.coefficients;
-    if (pair.residual <= tolerance * lowest.scale || next <= 1e-14 * lowest.scale || j + 1 == steps) break;
+    const bool converged = pair.residual <= tolerance * lowest.scale && pair.value < accept_below;
+    if (converged || next <= 1e-14 * lowest.scale || j + 1 == steps) break;
     beta.push_back(next);
     q = w / next;
   }
@@ -398,8 +400,9 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
   const auto multiply = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) {
     out.noalias() = hessian.selfadjointView<Eigen::Upper>() * in;
   };
-  const Eigenpair lowest =
-      lowest_eigenpair(multiply, projection(modes, x.size()), x.size(), kLanczosIterations, kLanczosTolerance);
+  const double accept_below = check.negative_eigenvalues > 0 ? 0.0 : std::numeric_limits<double>::infinity();
+  const Eigenpair lowest = lowest_eigenpair(multiply, projection(modes, x.size()), x.size(), kLanczosIterations,
+                                            kLanczosTolerance, accept_below);
   check.lowest_eigenvalue = lowest.value;
   check.lanczos_residual = lowest.residual;
   check.direction = lowest.vector;

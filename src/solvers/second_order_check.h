@@ -34,6 +34,7 @@
 
 #include <Eigen/Core>
 #include <functional>
+#include <limits>
 #include <string>
 
 #include "solvers/monitor.h"
@@ -65,8 +66,12 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
 /// the orthogonal projection `project` (applied in place), by Lanczos with
 /// full reorthogonalisation from a fixed pseudo-random start: at most
 /// `max_iterations` steps, fewer once the pair's residual is below
-/// `tolerance` times the largest |Ritz value|. Returns the Ritz value, the
-/// unit Ritz vector and its residual norm.
+/// `tolerance` times the largest |Ritz value| and its value below
+/// `accept_below`. A small residual shows only that the Ritz value is near
+/// some eigenvalue: where the inertia is known to be negative, 0 there keeps
+/// Lanczos going past a converged positive one until a negative one emerges
+/// (a direction of negative curvature; its value bounds the lowest eigenvalue
+/// from above). Returns the Ritz value, the unit Ritz vector and its residual norm.
 struct Eigenpair {
   double value = 0.0;
   Eigen::VectorXd vector;
@@ -75,7 +80,8 @@ struct Eigenpair {
 };
 Eigenpair lowest_eigenpair(const std::function<void(const Eigen::VectorXd&, Eigen::VectorXd&)>& multiply,
                            const std::function<void(Eigen::VectorXd&)>& project, Eigen::Index size,
-                           int max_iterations, double tolerance);
+                           int max_iterations, double tolerance,
+                           double accept_below = std::numeric_limits<double>::infinity());
 
 /// The lowest eigenvalue of the pencil (A, M), A = `multiply` and M⁻¹ =
 /// `precondition` symmetric on the range of the orthogonal projection
