@@ -12,11 +12,13 @@
 //   bench_cascade [--data DIR] [--out DIR] [--threads N] [--rtol R] [--minutes M]
 //                 [--scenes finger,cactus,sphere] [--backends newton,newton-cg,kinsol,ipopt,dfp,lbfgs]
 //                 [--levels 1,2,3,4,auto] [--coarsest-steps 0] [--second-order-method auto]
-//                 [--processes each|one] [--tag NAME]
+//                 [--processes each|one] [--repeats N] [--tag NAME]
 //
 // Each run is a process of its own (bench::run_in_child), as a command is;
 // --processes one runs them all in this one, where a run finds the heap of
-// the runs before it grown already. Each run stops (status interrupted)
+// the runs before it grown already. --repeats N runs each case N times and
+// keeps the run of median wall time (all N in wall_seconds_repeats): on this
+// noisy machine one run's time can be 1.4 times the next one's. Each run stops (status interrupted)
 // after M minutes of wall time. A backend
 // label "a/b" runs backend a on the coarse levels and b on the finest.
 // --coarsest-steps K0 sets K on the coarsest level (0: the cascade's rule,
@@ -25,6 +27,7 @@
 // overwrite each other. --second-order-method: how the end point is checked
 // (auto, inertia, estimate; docs/stability.md, "The check at scale").
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -255,12 +258,18 @@ int main(int argc, char** argv) {
                                      {"coarsest-steps", "0"},
                                      {"second-order-method", "auto"},
                                      {"processes", "each"},
+                                     {"repeats", "1"},
                                      {"tag", ""}});
   if (given["processes"] != "each" && given["processes"] != "one") {
     std::fprintf(stderr, "bench_cascade: --processes must be each or one\n");
     return 1;
   }
   const bool own_processes = given["processes"] == "each";
+  const int repeats = std::stoi(given["repeats"]);
+  if (repeats < 1) {
+    std::fprintf(stderr, "bench_cascade: --repeats must be >= 1\n");
+    return 1;
+  }
   const int threads = std::stoi(given["threads"]), coarsest_steps = std::stoi(given["coarsest-steps"]);
   const double rtol = std::stod(given["rtol"]), minutes = std::stod(given["minutes"]);
   const std::string base = given["out"] + "/bench_cascade" + (given["tag"].empty() ? "" : "_" + given["tag"]);
@@ -270,6 +279,7 @@ int main(int argc, char** argv) {
          "iterations_per_level,seconds_per_level,vertices_per_level,steps_per_level,gradient_norm,path_energy\n";
   auto write_json = [&](const nlohmann::json& targets) {
     std::ofstream(base + ".json") << nlohmann::json{{"threads", threads},
+                                                     {"repeats", repeats},
                                                      {"processes", given["processes"]},
                                                      {"rtol", rtol},
                                                      {"minutes", minutes},
@@ -293,8 +303,19 @@ int main(int argc, char** argv) {
             return run(*scene, problem, backend, levels, threads, rtol, minutes, coarsest_steps,
                        second_order_method_from_string(given["second-order-method"]));
           };
-          const nlohmann::json r = own_processes ? bench::run_in_child(one_run) : one_run();
-          if (r.is_null()) throw std::runtime_error("the run of " + backend + " with levels " + levels + " crashed");
+          std::vector<nlohmann::json> tries;
+          nlohmann::json walls = nlohmann::json::array();
+          for (int i = 0; i < repeats; ++i) {
+            tries.push_back(own_processes ? bench::run_in_child(one_run) : one_run());
+            if (tries.back().is_null())
+              throw std::runtime_error("the run of " + backend + " with levels " + levels + " crashed");
+            walls.push_back(tries.back()["wall_seconds"]);
+          }
+          std::sort(tries.begin(), tries.end(), [](const nlohmann::json& a, const nlohmann::json& b) {
+            return a["wall_seconds"].get<double>() < b["wall_seconds"].get<double>();
+          });
+          nlohmann::json r = tries[tries.size() / 2];
+          r["wall_seconds_repeats"] = walls;
           runs.push_back(r);
           std::string iterations, seconds, vertices, steps;
           for (const nlohmann::json& l : r["per_level"]) {
