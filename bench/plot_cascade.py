@@ -32,16 +32,19 @@ def main(paths):
             for level, entry in enumerate(r["per_level"]):
                 axis.bar(i, entry["seconds"], bottom=bottom, color=colours[level % len(colours)],
                          hatch=None if r["status"] == "converged" else "//", edgecolor="black", linewidth=0.5,
-                         label=f"level {level + 1}" if i == 0 or level >= len(mine[0]["per_level"]) else None)
+                         label=f"level {level + 1}")
                 bottom += entry["seconds"]
-            axis.text(i, r["wall_seconds"], f"{r['wall_seconds']:.1f}", ha="center", va="bottom", fontsize=7)
+            axis.text(i, r["wall_seconds"], f"{r['wall_seconds']:.2f}", ha="center", va="bottom", fontsize=7)
             labels.append(f"{r['backend']}\nL={r['levels_asked']}" + (f" ({r['levels']})" if r["levels_asked"] == "auto" else ""))
         axis.set_xticks(range(len(mine)))
         axis.set_xticklabels(labels, fontsize=7)
         axis.set_ylabel("wall time [s]")
         axis.set_yscale("log")
         axis.set_title(f"{scene}: cascade wall time by level (hatched: not converged)")
-        axis.legend(fontsize=7)
+        # One legend entry per level, in order (every bar labels its levels).
+        handles = dict(zip(*reversed(axis.get_legend_handles_labels())))
+        names = sorted(handles)
+        axis.legend([handles[n] for n in names], names, fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
     out = paths[0].rsplit(".", 1)[0] + ".png"
     fig.savefig(out, dpi=120)
