@@ -277,6 +277,28 @@ TEST(LowestEigenpair, GoesOnToNegativeCurvatureWhereTheInertiaSaysThereIsSome) {
   EXPECT_NEAR(told.vector.dot(spectrum.cwiseProduct(told.vector)), told.value, 1e-9 * spectrum.maxCoeff());
 }
 
+// Where plain Lanczos is capped before its Ritz values go below zero, the
+// check runs it on (H + δI)⁻¹ from its LDLᵀ (second_order_check.cpp): there
+// the negative eigenvalue nearest zero is the extreme one, and a few steps
+// find it exactly.
+TEST(LowestEigenpair, OnTheInverseTheNegativeEigenvalueNearestZeroIsExtreme) {
+  constexpr int kSize = 120, kCap = 30;
+  VectorXd spectrum(kSize);
+  spectrum[0] = -1e-3;
+  for (int i = 1; i < kSize; ++i) spectrum[i] = std::pow(10.0, 8.0 * (i - 1) / (kSize - 2));
+  const auto multiply = [&](const VectorXd& in, VectorXd& out) { out = spectrum.cwiseProduct(in); };
+  const auto inverse = [&](const VectorXd& in, VectorXd& out) { out = in.cwiseQuotient(spectrum); };
+  const auto identity = [](VectorXd&) {};
+  const detail::Eigenpair plain = detail::lowest_eigenpair(multiply, identity, kSize, kCap, 1e-8, 0.0);
+  const detail::Eigenpair inverted = detail::lowest_eigenpair(inverse, identity, kSize, kCap, 1e-8, 0.0);
+  std::printf("plain: %.3e after %d steps; on the inverse: %.12e after %d\n", plain.value, plain.iterations,
+              1.0 / inverted.value, inverted.iterations);
+  EXPECT_GT(plain.value, 0.0);  // capped before it goes below zero
+  ASSERT_LT(inverted.value, 0.0);
+  EXPECT_NEAR(1.0 / inverted.value, -1e-3, 1e-12);
+  EXPECT_LT(inverted.iterations, kCap);
+}
+
 INSTANTIATE_TEST_SUITE_P(Shells, SecondOrderCheck,
                          ::testing::Values(SaddleCase{"rim_fixed", rim(), 0}, SaddleCase{"two_fixed", {7, 13}, 1},
                                            SaddleCase{"one_fixed", {0}, 3}, SaddleCase{"none_fixed", {}, 6},

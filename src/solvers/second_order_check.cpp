@@ -401,8 +401,29 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
     out.noalias() = hessian.selfadjointView<Eigen::Upper>() * in;
   };
   const double accept_below = check.negative_eigenvalues > 0 ? 0.0 : std::numeric_limits<double>::infinity();
-  const Eigenpair lowest = lowest_eigenpair(multiply, projection(modes, x.size()), x.size(), kLanczosIterations,
-                                            kLanczosTolerance, accept_below);
+  Eigenpair lowest = lowest_eigenpair(multiply, projection(modes, x.size()), x.size(), kLanczosIterations,
+                                      kLanczosTolerance, accept_below);
+  std::string eigenvalue = "most negative eigenvalue " + format(lowest.value) + " (Lanczos, " +
+                           std::to_string(lowest.iterations) + " iterations, residual " + format(lowest.residual) + ")";
+  if (check.negative_eigenvalues > 0 && !(lowest.value < 0) && gauge.dropped == 0) {
+    // Plain Lanczos resolves the low end of a spectrum spread over decades
+    // slowly. On (H + δI)⁻¹, with the LDLᵀ at hand, the negative eigenvalue
+    // nearest zero is the extreme one: its vector is the direction.
+    const auto solve = [&](const Eigen::VectorXd& in, Eigen::VectorXd& out) { out = ldlt.solve(in); };
+    const Eigenpair inverse = lowest_eigenpair(solve, [](Eigen::VectorXd&) {}, x.size(), kLanczosIterations,
+                                               kLanczosTolerance, 0.0);
+    if (inverse.value < 0) {
+      lowest.vector = inverse.vector;
+      Eigen::VectorXd product;
+      multiply(lowest.vector, product);
+      lowest.value = lowest.vector.dot(product);  // its Rayleigh quotient in H
+      lowest.residual = (product - lowest.value * lowest.vector).norm();
+      eigenvalue = "negative eigenvalue " + format(lowest.value) + ", the nearest zero (Lanczos on (H + " +
+                   format(check.shift) + " I)^-1 after " + std::to_string(lowest.iterations) +
+                   " plain steps found none below zero: " + std::to_string(inverse.iterations) +
+                   " iterations, residual in H " + format(lowest.residual) + ")";
+    }
+  }
   check.lowest_eigenvalue = lowest.value;
   check.lanczos_residual = lowest.residual;
   check.direction = lowest.vector;
@@ -410,9 +431,7 @@ SecondOrderCheck check_second_order(SolveMonitor& monitor, const Eigen::VectorXd
     check.minimum = true;
     check.description = "a verified minimum: " + matrix + " has no negative pivot in its LDL^T";
   } else {
-    check.description = "not a minimum: " + matrix + " is not positive definite; " + index +
-                        "; most negative eigenvalue " + format(lowest.value) + " (Lanczos, " +
-                        std::to_string(lowest.iterations) + " iterations, residual " + format(lowest.residual) + ")";
+    check.description = "not a minimum: " + matrix + " is not positive definite; " + index + "; " + eigenvalue;
   }
   return check;
 }
