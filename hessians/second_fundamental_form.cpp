@@ -169,7 +169,8 @@ Vec3 edge_vector(const Vec<18>& q, int k) {
 Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 18>* jacobian) {
   // The Jacobian contracts each normal's derivative with a weight vector
   // (TriangleNormal::add_contraction) instead of forming ∂N_i/∂q as
-  // EdgeNormals does for the Hessian: a third of the work.
+  // EdgeNormals does for the Hessian (the gradient 0.69 times as long on the
+  // finger, docs/model.md, "Evaluating the derivatives").
   const TriangleNormal face(q, 0, 1, 2);
   std::array<TriangleNormal, 3> neighbor;
   std::array<Vec3, 3> N;
