@@ -100,7 +100,7 @@ nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::s
   DecimationOptions decimation;
   const double turn = face_turn_degrees(problem.topology, problem.start, problem.end);
   decimation.levels = levels_label == "auto"
-                          ? automatic_levels(problem.topology, problem.fixed, turn, cascade_when_mild(backends_of(label, 1).back(), 0))
+                          ? automatic_levels(problem.topology, problem.fixed, turn, automatic_levels_rule(backends_of(label, 1).back(), 0))
                           : std::stoi(levels_label);
   CascadeLevels levels = cascade_levels(
       Hierarchy::build(problem.topology, problem.start, problem.end, problem.fixed, decimation));

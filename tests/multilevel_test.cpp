@@ -444,9 +444,20 @@ TEST(AutomaticLevels, KeepsTheCoarsestLevelAtAFewHundredFreeVertices) {
   EXPECT_EQ(levels_for(2046, 2000, 0.3), 1);  // almost everything fixed
   EXPECT_THROW(levels_for(2046, 0, 1.0), InputError);
   topology.num_vertices = 10242;
-  EXPECT_EQ(automatic_levels(topology, {}, 2 * kAutomaticMinTurnDegrees, false), 3) << "a bend: by size";
-  EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, false), 1) << "little turn: one level";
-  EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, true), 3) << "unless the backend gains";
+  const AutomaticLevelsRule second_order = automatic_levels_rule(Backend::kNewtonCG, 0);
+  EXPECT_EQ(automatic_levels(topology, {}, 2 * kAutomaticMinTurnDegrees, second_order), 3) << "a bend: by size";
+  EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, second_order), 1) << "little turn: one level";
+  const AutomaticLevelsRule lbfgs = automatic_levels_rule(Backend::kLbfgs, 0);
+  EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, lbfgs), 3) << "unless the backend gains";
+  // dfp and lbfgs with H0 = gamma I go down to 30 free vertices where the faces turn: 10242, ..., 83.
+  EXPECT_EQ(automatic_levels(topology, {}, 2 * kAutomaticMinTurnDegrees, lbfgs), 5);
+  EXPECT_EQ(automatic_levels(topology, {}, 2 * kAutomaticMinTurnDegrees, automatic_levels_rule(Backend::kDfp, 0)), 5);
+  EXPECT_EQ(automatic_levels(topology, {}, 0.5 * kAutomaticMinTurnDegrees, automatic_levels_rule(Backend::kDfp, 0)), 1);
+  EXPECT_EQ(automatic_levels(topology, {}, 2 * kAutomaticMinTurnDegrees, automatic_levels_rule(Backend::kLbfgs, 10)), 3)
+      << "preconditioned: as a second-order backend";
+  topology.num_vertices = 2046;  // the finger, its base fixed: 1559 free vertices
+  EXPECT_EQ(automatic_levels(topology, identity(487), 60.0, automatic_levels_rule(Backend::kDfp, 0)), 4);
+  EXPECT_EQ(automatic_levels(topology, identity(487), 60.0, second_order), 2);
   EXPECT_TRUE(cascade_when_mild(Backend::kLbfgs, 0));
   EXPECT_FALSE(cascade_when_mild(Backend::kLbfgs, 10)) << "preconditioned";
   for (const Backend backend : {Backend::kNewton, Backend::kNewtonCG, Backend::kKinsol, Backend::kIpopt, Backend::kDfp})

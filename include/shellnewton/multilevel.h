@@ -94,22 +94,44 @@ void write_levels(const Hierarchy& hierarchy, const std::string& directory);
 /// rotation turns every face by its angle.
 double face_turn_degrees(const Topology& topology, const Vertices& start, const Vertices& end);
 
+inline constexpr double kAutomaticMinTurnDegrees = 10.0;
+inline constexpr int kAutomaticCoarsestFreeVertices = 300;
+inline constexpr int kAutomaticCoarsestFreeVerticesGradientOnly = 30;
+
 /// The levels that the mesh size allows (`decimate --levels auto`): as many
-/// as keep the coarsest level at no fewer than kAutomaticCoarsestFreeVertices
-/// free (not fixed) vertices, with `reduction` between levels, i.e.
-/// L = 1 + floor(log(free / kAutomaticCoarsestFreeVertices) / log(1 / reduction)), at least 1.
+/// as keep the coarsest level at no fewer than `coarsest_free_vertices` free
+/// (not fixed) vertices, with `reduction` between levels, i.e.
+/// L = 1 + floor(log(free / coarsest_free_vertices) / log(1 / reduction)), at least 1.
 /// Below a few hundred vertices a level no longer resolves the shape, and its
 /// solve costs next to nothing, so coarser levels would not pay.
-int levels_for_size(const Topology& topology, const std::vector<int>& fixed, double reduction = 0.3);
+int levels_for_size(const Topology& topology, const std::vector<int>& fixed, double reduction = 0.3,
+                    int coarsest_free_vertices = kAutomaticCoarsestFreeVertices);
 
-/// The number of levels `solve --levels auto` uses: levels_for_size, or one
-/// when the faces turn by less than kAutomaticMinTurnDegrees (`turn_degrees`,
-/// face_turn_degrees) unless `size_rule_when_mild` (cascade_when_mild). From the linear
-/// interpolation of such shells, already close to the geodesic (there is no
-/// rotation for it to shorten), most backends need fewer iterations on the
-/// finest mesh than coarse levels cost (docs/multilevel.md, "--levels auto").
+/// How deep `solve --levels auto` cascades for the finest level's backend
+/// (automatic_levels_rule).
+struct AutomaticLevelsRule {
+  bool cascade_when_mild = false;  ///< cascade_when_mild: coarse levels even where the faces turn little
+  int coarsest_free_vertices = kAutomaticCoarsestFreeVertices;  ///< the size rule's coarsest level where they turn
+};
+/// Second-order backends and preconditioned quasi-Newton ones: the coarsest
+/// level keeps kAutomaticCoarsestFreeVertices free vertices. dfp and lbfgs
+/// with H₀ = γI: kAutomaticCoarsestFreeVerticesGradientOnly, since
+/// their coarse levels cost next to nothing and cut the finest level's
+/// iterations the more the coarser they go (the finger: dfp 792 finest
+/// iterations and 50 s with 4 levels, 24 365 and 207 s with 2;
+/// docs/multilevel.md, "--levels auto").
+AutomaticLevelsRule automatic_levels_rule(Backend backend, int precondition_every);
+
+/// The number of levels `solve --levels auto` uses: levels_for_size down to
+/// the rule's coarsest level, or one when the faces turn by less than
+/// kAutomaticMinTurnDegrees (`turn_degrees`, face_turn_degrees) unless the
+/// rule cascades when mild (then by size down to 300 free vertices). From
+/// the linear interpolation of such shells, already close to the geodesic
+/// (there is no rotation for it to shorten), most backends need fewer
+/// iterations on the finest mesh than coarse levels cost (docs/multilevel.md,
+/// "--levels auto").
 int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees,
-                     bool size_rule_when_mild, double reduction = 0.3);
+                     const AutomaticLevelsRule& rule, double reduction = 0.3);
 /// Whether coarse levels pay for the finest level's `backend` even from such
 /// a close start: only for lbfgs with H₀ = γI, which needs hundreds of
 /// iterations from any start and fewer after coarse levels. Not for the
@@ -117,7 +139,5 @@ int automatic_levels(const Topology& topology, const std::vector<int>& fixed, do
 /// take thousands of iterations from a close start, nor a preconditioned
 /// lbfgs (`precondition_every` > 0).
 bool cascade_when_mild(Backend backend, int precondition_every);
-inline constexpr double kAutomaticMinTurnDegrees = 10.0;
-inline constexpr int kAutomaticCoarsestFreeVertices = 300;
 
 }  // namespace shellnewton

@@ -49,7 +49,7 @@ Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, c
   if (settings.auto_levels) {
     turn = face_turn_degrees(shells.topology, shells.vertices[0], shells.vertices[1]);
     decimation.levels =
-        automatic_levels(shells.topology, fixed, turn, cascade_when_mild(finest_backend, settings.precondition_every),
+        automatic_levels(shells.topology, fixed, turn, automatic_levels_rule(finest_backend, settings.precondition_every),
                          settings.reduction);
   }
   Hierarchy hierarchy =
@@ -57,7 +57,8 @@ Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, c
   if (settings.auto_levels)
     note = "levels auto: " + std::to_string(hierarchy.num_levels()) + " (the faces turn by " + number("%.1f", turn) +
            " degrees, 90th percentile; one level below " + number("%g", kAutomaticMinTurnDegrees) + " degrees"
-           " unless the backend is lbfgs without a preconditioner)\n";
+           " unless the backend is lbfgs without a preconditioner; dfp and lbfgs without one down to " +
+           std::to_string(kAutomaticCoarsestFreeVerticesGradientOnly) + " free vertices)\n";
   else if (hierarchy.num_levels() < settings.levels)
     note = "note: " + std::to_string(hierarchy.num_levels()) + " levels, not " + std::to_string(settings.levels) +
            ": the mesh cannot be decimated further (fixed vertices, boundaries, the angle bound)\n";

@@ -277,22 +277,30 @@ double face_turn_degrees(const Topology& topology, const Vertices& start, const 
 }
 
 int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees,
-                     bool size_rule_when_mild, double reduction) {
-  const int by_size = levels_for_size(topology, fixed, reduction);
-  return turn_degrees < kAutomaticMinTurnDegrees && !size_rule_when_mild ? 1 : by_size;
+                     const AutomaticLevelsRule& rule, double reduction) {
+  if (turn_degrees >= kAutomaticMinTurnDegrees)
+    return levels_for_size(topology, fixed, reduction, rule.coarsest_free_vertices);
+  return rule.cascade_when_mild ? levels_for_size(topology, fixed, reduction) : 1;
 }
 
 bool cascade_when_mild(Backend backend, int precondition_every) {
   return backend == Backend::kLbfgs && precondition_every == 0;
 }
 
-int levels_for_size(const Topology& topology, const std::vector<int>& fixed, double reduction) {
+AutomaticLevelsRule automatic_levels_rule(Backend backend, int precondition_every) {
+  const bool gradient_only = (backend == Backend::kDfp || backend == Backend::kLbfgs) && precondition_every == 0;
+  return {cascade_when_mild(backend, precondition_every),
+          gradient_only ? kAutomaticCoarsestFreeVerticesGradientOnly : kAutomaticCoarsestFreeVertices};
+}
+
+int levels_for_size(const Topology& topology, const std::vector<int>& fixed, double reduction,
+                    int coarsest_free_vertices) {
   if (!(reduction > 0.0 && reduction < 1.0))
     throw InputError("automatic levels: reduction must be in (0, 1), got " + number(reduction));
   const std::set<int> distinct_fixed(fixed.begin(), fixed.end());
   const double free_vertices = topology.num_vertices - static_cast<double>(distinct_fixed.size());
-  if (free_vertices <= kAutomaticCoarsestFreeVertices) return 1;
-  return 1 + static_cast<int>(std::floor(std::log(free_vertices / kAutomaticCoarsestFreeVertices) /
+  if (free_vertices <= coarsest_free_vertices) return 1;
+  return 1 + static_cast<int>(std::floor(std::log(free_vertices / coarsest_free_vertices) /
                                          std::log(1.0 / reduction)));
 }
 
