@@ -18,9 +18,9 @@
 // --processes one runs them all in this one, where a run finds the heap of
 // the runs before it grown already. --repeats N runs each case N times and
 // keeps the run of median wall time (all N in wall_seconds_repeats): on this
-// noisy machine one run's time can be 1.4 times the next one's. Each run stops (status interrupted)
-// after M minutes of wall time. A backend
-// label "a/b" runs backend a on the coarse levels and b on the finest.
+// noisy machine one run's time can be 1.4 times the next one's. Each run
+// stops (status interrupted) after M minutes of wall time. A backend label
+// "a/b" runs backend a on the coarse levels and b on the finest.
 // --coarsest-steps K0 sets K on the coarsest level (0: the cascade's rule,
 // K halved per level down to 2; 8: no temporal refinement). --tag names the
 // output files (bench_cascade_<tag>.json), so that partial reruns do not
