@@ -260,15 +260,23 @@ TEST_P(SecondOrderCheck, TheEstimateFindsNegativeCurvature) {
 // as the check does after an LDLᵀ with negative pivots), Lanczos goes on
 // until a negative Ritz value emerges: its vector a direction of negative
 // curvature, its value an upper bound of the lowest eigenvalue.
-TEST(LowestEigenpair, GoesOnToNegativeCurvatureWhereTheInertiaSaysThereIsSome) {
+// A diagonal operator's spectrum: `negative`, then 119 values spread evenly in
+// the logarithm from 1 to 10^decades.
+VectorXd spectrum_with_one_negative(double negative, double decades) {
   constexpr int kSize = 120;
   VectorXd spectrum(kSize);
-  spectrum[0] = -1.0;
-  for (int i = 1; i < kSize; ++i) spectrum[i] = std::pow(10.0, 12.0 * (i - 1) / (kSize - 2));
+  spectrum[0] = negative;
+  for (int i = 1; i < kSize; ++i) spectrum[i] = std::pow(10.0, decades * (i - 1) / (kSize - 2));
+  return spectrum;
+}
+
+TEST(LowestEigenpair, GoesOnToNegativeCurvatureWhereTheInertiaSaysThereIsSome) {
+  const VectorXd spectrum = spectrum_with_one_negative(-1.0, 12.0);
+  const int size = static_cast<int>(spectrum.size());
   const auto multiply = [&](const VectorXd& in, VectorXd& out) { out = spectrum.cwiseProduct(in); };
   const auto identity = [](VectorXd&) {};
-  const detail::Eigenpair plain = detail::lowest_eigenpair(multiply, identity, kSize, kSize, 1e-8);
-  const detail::Eigenpair told = detail::lowest_eigenpair(multiply, identity, kSize, kSize, 1e-8, 0.0);
+  const detail::Eigenpair plain = detail::lowest_eigenpair(multiply, identity, size, size, 1e-8);
+  const detail::Eigenpair told = detail::lowest_eigenpair(multiply, identity, size, size, 1e-8, 0.0);
   std::printf("lowest Ritz value: %.6e after %d iterations; told of a negative one: %.12f after %d\n", plain.value,
               plain.iterations, told.value, told.iterations);
   EXPECT_GT(plain.value, 0.0);  // the trap
@@ -282,15 +290,14 @@ TEST(LowestEigenpair, GoesOnToNegativeCurvatureWhereTheInertiaSaysThereIsSome) {
 // the negative eigenvalue nearest zero is the extreme one, and a few steps
 // find it exactly.
 TEST(LowestEigenpair, OnTheInverseTheNegativeEigenvalueNearestZeroIsExtreme) {
-  constexpr int kSize = 120, kCap = 30;
-  VectorXd spectrum(kSize);
-  spectrum[0] = -1e-3;
-  for (int i = 1; i < kSize; ++i) spectrum[i] = std::pow(10.0, 8.0 * (i - 1) / (kSize - 2));
+  constexpr int kCap = 30;
+  const VectorXd spectrum = spectrum_with_one_negative(-1e-3, 8.0);
+  const Eigen::Index size = spectrum.size();
   const auto multiply = [&](const VectorXd& in, VectorXd& out) { out = spectrum.cwiseProduct(in); };
   const auto inverse = [&](const VectorXd& in, VectorXd& out) { out = in.cwiseQuotient(spectrum); };
   const auto identity = [](VectorXd&) {};
-  const detail::Eigenpair plain = detail::lowest_eigenpair(multiply, identity, kSize, kCap, 1e-8, 0.0);
-  const detail::Eigenpair inverted = detail::lowest_eigenpair(inverse, identity, kSize, kCap, 1e-8, 0.0);
+  const detail::Eigenpair plain = detail::lowest_eigenpair(multiply, identity, size, kCap, 1e-8, 0.0);
+  const detail::Eigenpair inverted = detail::lowest_eigenpair(inverse, identity, size, kCap, 1e-8, 0.0);
   std::printf("plain: %.3e after %d steps; on the inverse: %.12e after %d\n", plain.value, plain.iterations,
               1.0 / inverted.value, inverted.iterations);
   EXPECT_GT(plain.value, 0.0);  // capped before it goes below zero
