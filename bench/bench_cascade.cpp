@@ -87,9 +87,10 @@ std::vector<Backend> backends_of(const std::string& label, int levels) {
 nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::string& label,
                    const std::string& levels_label, int threads, double rtol, double minutes, int coarsest_steps,
                    SecondOrderMethod check) {
+  const Backend finest = backends_of(label, 1).back();
   // The tolerance is the benchmark's setting, not the cascade's work: untimed.
   double gradient_tolerance = -1.0;
-  if (!gradient_only(backends_of(label, 1).back())) {
+  if (!gradient_only(finest)) {
     PathEnergy linear(problem.topology, problem.start, problem.end, 8, problem.material, problem.fixed);
     linear.set_threads(threads);
     Eigen::VectorXd grad;
@@ -100,7 +101,7 @@ nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::s
   DecimationOptions decimation;
   const double turn = face_turn_degrees(problem.topology, problem.start, problem.end);
   decimation.levels = levels_label == "auto"
-                          ? automatic_levels(problem.topology, problem.fixed, turn, automatic_levels_rule(backends_of(label, 1).back(), 0))
+                          ? automatic_levels(problem.topology, problem.fixed, turn, automatic_levels_rule(finest, 0))
                           : std::stoi(levels_label);
   CascadeLevels levels = cascade_levels(
       Hierarchy::build(problem.topology, problem.start, problem.end, problem.fixed, decimation));
@@ -113,7 +114,6 @@ nlohmann::json run(const BenchScene& scene, const Problem& problem, const std::s
   options.backends = backends_of(label, count);
   options.base.threads = threads;
   options.base.second_order_method = check;
-  const Backend finest = options.backends.back();
   if (gradient_only(finest)) {
     options.base.max_iterations = 100000000;  // the time cap stops them
   } else {
