@@ -459,8 +459,12 @@ TEST(AutomaticLevels, KeepsTheCoarsestLevelAtAFewHundredFreeVertices) {
   EXPECT_EQ(automatic_levels(topology, identity(487), 60.0, automatic_levels_rule(Backend::kDfp, 0)), 4);
   EXPECT_EQ(automatic_levels(topology, identity(487), 60.0, second_order), 2);
   EXPECT_TRUE(cascade_when_mild(Backend::kLbfgs, 0));
+  EXPECT_TRUE(cascade_when_mild(Backend::kNewton, 0)) << "a warm finest level saves a factorisation";
+  EXPECT_EQ(automatic_levels(topology, identity(487), 0.5 * kAutomaticMinTurnDegrees,
+                             automatic_levels_rule(Backend::kNewton, 0)),
+            2);
   EXPECT_FALSE(cascade_when_mild(Backend::kLbfgs, 10)) << "preconditioned";
-  for (const Backend backend : {Backend::kNewton, Backend::kNewtonCG, Backend::kKinsol, Backend::kIpopt, Backend::kDfp})
+  for (const Backend backend : {Backend::kNewtonCG, Backend::kKinsol, Backend::kIpopt, Backend::kDfp})
     EXPECT_FALSE(cascade_when_mild(backend, 0)) << to_string(backend);
 }
 

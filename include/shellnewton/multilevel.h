@@ -133,11 +133,13 @@ AutomaticLevelsRule automatic_levels_rule(Backend backend, int precondition_ever
 int automatic_levels(const Topology& topology, const std::vector<int>& fixed, double turn_degrees,
                      const AutomaticLevelsRule& rule, double reduction = 0.3);
 /// Whether coarse levels pay for the finest level's `backend` even from such
-/// a close start: only for lbfgs with H₀ = γI, which needs hundreds of
-/// iterations from any start and fewer after coarse levels. Not for the
-/// second-order backends (a few iterations), nor dfp, whose coarse levels
-/// take thousands of iterations from a close start, nor a preconditioned
-/// lbfgs (`precondition_every` > 0).
+/// a close start: for lbfgs with H₀ = γI, which needs hundreds of
+/// iterations from any start and fewer after coarse levels, and for newton,
+/// whose finest level then starts warm and factorises the path Hessian once
+/// where the cold start's projected and exact phases factorise it twice.
+/// Not for the other second-order backends (a few iterations either way),
+/// nor dfp, whose coarse levels take thousands of iterations from a close
+/// start, nor a preconditioned lbfgs (`precondition_every` > 0).
 bool cascade_when_mild(Backend backend, int precondition_every);
 
 }  // namespace shellnewton

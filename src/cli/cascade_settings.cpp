@@ -57,7 +57,7 @@ Hierarchy build_hierarchy(const SolveSettings& settings, const Shells& shells, c
   if (settings.auto_levels)
     note = "levels auto: " + std::to_string(hierarchy.num_levels()) + " (the faces turn by " + number("%.1f", turn) +
            " degrees, 90th percentile; one level below " + number("%g", kAutomaticMinTurnDegrees) + " degrees"
-           " unless the backend is lbfgs without a preconditioner; dfp and lbfgs without one down to " +
+           " unless the backend is newton or lbfgs without a preconditioner; dfp and lbfgs without one down to " +
            std::to_string(kAutomaticCoarsestFreeVerticesGradientOnly) + " free vertices)\n";
   else if (hierarchy.num_levels() < settings.levels)
     note = "note: " + std::to_string(hierarchy.num_levels()) + " levels, not " + std::to_string(settings.levels) +

@@ -284,7 +284,7 @@ int automatic_levels(const Topology& topology, const std::vector<int>& fixed, do
 }
 
 bool cascade_when_mild(Backend backend, int precondition_every) {
-  return backend == Backend::kLbfgs && precondition_every == 0;
+  return backend == Backend::kNewton || (backend == Backend::kLbfgs && precondition_every == 0);
 }
 
 AutomaticLevelsRule automatic_levels_rule(Backend backend, int precondition_every) {
