@@ -77,7 +77,7 @@ struct TriangleNormal {
   // Row `row` of J += wᵀ ∂n/∂q. With ∂n/∂q = (I − n nᵀ) [e]× / |z| on each slot,
   // wᵀ ∂n/∂q_k = (w⊥ × e_k)ᵀ / |z|, w⊥ = w − (w·n) n: no 3 by 3 matrix is needed.
   void add_contraction(const Vec3& w, int row, Mat<3, 18>& J) const {
-    const Vec3 w_perp = (w - w.dot(n) * n) / length;
+    const Vec3 w_perp = projected_weight(w, n, length);
     for (int k = 0; k < 3; ++k) J.block<1, 3>(row, 3 * slots[k]) += w_perp.cross(e[k]).transpose();
   }
 };
@@ -110,30 +110,43 @@ struct DifferentiatedNormal : TriangleNormal {
 };
 
 // Edge normals N_i, the normalised sums of the face's and the neighbour's unit
-// normals, with their derivatives ∂N_i/∂q, for the Hessian.
-struct EdgeNormals {
-  DifferentiatedNormal face;
-  std::array<DifferentiatedNormal, 3> neighbor;  // the neighbour across edge i traverses it from slot i+2 to i+1
+// normals (N_i = n where edge i has no neighbour), with the triangle normals
+// they sum: TriangleNormal for the value and the Jacobian, DifferentiatedNormal
+// for the Hessian.
+template <class Normal>
+struct EdgeNormalSums {
+  Normal face;
+  std::array<Normal, 3> neighbor;  // the neighbour across edge i traverses it from slot i+2 to i+1
   NeighborMask mask;
   std::array<Vec3, 3> N;
-  std::array<double, 3> length;  // |n + n'_i|
+  std::array<double, 3> length;  // |n + n'_i|, 1 without a neighbour
+
+  EdgeNormalSums(const Vec<18>& q, const NeighborMask& m) : face(q, 0, 1, 2), mask(m) {
+    for (int i = 0; i < 3; ++i) {
+      N[i] = face.n;
+      length[i] = 1.0;
+      if (!mask.present[i]) continue;
+      neighbor[i] = Normal(q, (i + 2) % 3, (i + 1) % 3, 3 + i);
+      const Vec3 sum = face.n + neighbor[i].n;
+      length[i] = sum.norm();
+      N[i] = sum / length[i];
+    }
+  }
+};
+
+// The edge normals with their derivatives ∂N_i/∂q, for the Hessian.
+struct EdgeNormals : EdgeNormalSums<DifferentiatedNormal> {
   std::array<SlotBlocks, 3> dN;  // nonzero on slots 0, 1, 2 and 3 + i
   std::array<SlotBlocks, 3> dm;  // ∂(n + n'_i)/∂q
 
-  EdgeNormals(const Vec<18>& q, const NeighborMask& m) : face(q, 0, 1, 2), mask(m) {
+  EdgeNormals(const Vec<18>& q, const NeighborMask& m) : EdgeNormalSums(q, m) {
     for (int i = 0; i < 3; ++i) {
       dm[i].fill(Mat3::Zero());
       face.add_jacobian(dm[i]);
       if (!mask.present[i]) {
-        N[i] = face.n;
-        length[i] = 1.0;
         dN[i] = dm[i];
         continue;
       }
-      neighbor[i] = DifferentiatedNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i);
-      const Vec3 sum = face.n + neighbor[i].n;
-      length[i] = sum.norm();
-      N[i] = sum / length[i];
       neighbor[i].add_jacobian(dm[i]);
       const Mat3 projection = (Mat3::Identity() - N[i] * N[i].transpose()) / length[i];
       for (int t : {0, 1, 2, 3 + i}) dN[i][t].noalias() = projection * dm[i][t];
@@ -171,20 +184,8 @@ Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 
   // (TriangleNormal::add_contraction) instead of forming ∂N_i/∂q as
   // EdgeNormals does for the Hessian (the gradient 0.69 times as long on the
   // finger, docs/model.md, "Evaluating the derivatives").
-  const TriangleNormal face(q, 0, 1, 2);
-  std::array<TriangleNormal, 3> neighbor;
-  std::array<Vec3, 3> N;
-  std::array<double, 3> length;  // |n + n'_i|
-  for (int i = 0; i < 3; ++i) {
-    if (!mask.present[i]) {
-      N[i] = face.n;
-      continue;
-    }
-    neighbor[i] = TriangleNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i);
-    const Vec3 sum = face.n + neighbor[i].n;
-    length[i] = sum.norm();
-    N[i] = sum / length[i];
-  }
+  const EdgeNormalSums<TriangleNormal> normals(q, mask);
+  const auto& N = normals.N;
   Vec3 ii;
   if (jacobian) jacobian->setZero();
   for (int k = 0; k < 3; ++k) {
@@ -200,11 +201,11 @@ Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 
         face_weight += sign * e;
         continue;
       }
-      const Vec3 w = sign * (e - e.dot(N[l]) * N[l]) / length[l];
-      neighbor[l].add_contraction(w, k, *jacobian);
+      const Vec3 w = sign * projected_weight(e, N[l], normals.length[l]);
+      normals.neighbor[l].add_contraction(w, k, *jacobian);
       face_weight += w;
     }
-    face.add_contraction(face_weight, k, *jacobian);
+    normals.face.add_contraction(face_weight, k, *jacobian);
     jacobian->block<1, 3>(k, 3 * j) += 2.0 * dN.transpose();  // ∂e_k/∂q_{k+2} = I
     jacobian->block<1, 3>(k, 3 * i) -= 2.0 * dN.transpose();  // ∂e_k/∂q_{k+1} = −I
   }
@@ -212,11 +213,10 @@ Vec3 second_fundamental_form(const Vec<18>& q, const NeighborMask& mask, Mat<3, 
 }
 
 double min_edge_normal_sum(const Vec<18>& q, const NeighborMask& mask) {
-  const TriangleNormal face(q, 0, 1, 2);
+  const EdgeNormalSums<TriangleNormal> normals(q, mask);
   double smallest = 2.0;
   for (int i = 0; i < 3; ++i)
-    if (mask.present[i])
-      smallest = std::min(smallest, (face.n + TriangleNormal(q, (i + 2) % 3, (i + 1) % 3, 3 + i).n).norm());
+    if (mask.present[i]) smallest = std::min(smallest, normals.length[i]);
   return smallest;
 }
 

@@ -253,13 +253,6 @@ TEST_P(SecondOrderCheck, TheEstimateFindsNegativeCurvature) {
   EXPECT_NE(summary.message.find("negative curvature"), std::string::npos) << summary.message;
 }
 
-// Lanczos's residual test proves only that a Ritz value is near some
-// eigenvalue. On a spectrum spread over 12 decades the lowest Ritz value has
-// a small residual, relative to the spread, long before the one negative
-// eigenvalue emerges at the bottom: told that one is there (accept_below = 0,
-// as the check does after an LDLᵀ with negative pivots), Lanczos goes on
-// until a negative Ritz value emerges: its vector a direction of negative
-// curvature, its value an upper bound of the lowest eigenvalue.
 // A diagonal operator's spectrum: `negative`, then 119 values spread evenly in
 // the logarithm from 1 to 10^decades.
 VectorXd spectrum_with_one_negative(double negative, double decades) {
@@ -270,6 +263,13 @@ VectorXd spectrum_with_one_negative(double negative, double decades) {
   return spectrum;
 }
 
+// Lanczos's residual test proves only that a Ritz value is near some
+// eigenvalue. On a spectrum spread over 12 decades the lowest Ritz value has
+// a small residual, relative to the spread, long before the one negative
+// eigenvalue emerges at the bottom: told that one is there (accept_below = 0,
+// as the check does after an LDLᵀ with negative pivots), Lanczos goes on
+// until a negative Ritz value emerges: its vector a direction of negative
+// curvature, its value an upper bound of the lowest eigenvalue.
 TEST(LowestEigenpair, GoesOnToNegativeCurvatureWhereTheInertiaSaysThereIsSome) {
   const VectorXd spectrum = spectrum_with_one_negative(-1.0, 12.0);
   const int size = static_cast<int>(spectrum.size());
